@@ -23,6 +23,9 @@ def register(groups) -> None:
     p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR",
                    help="also evaluate every run on the DIP-IMU test split (subjects s_09, s_10)")
     p.add_argument("--seeds", type=int, nargs="+", default=None, help="override the config's seeds")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="TransPose runs trained at once, one process each (overrides [study] jobs; "
+                   "results do not depend on it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (log lines only)")
     p.set_defaults(func=_run)
 
@@ -32,6 +35,7 @@ def register(groups) -> None:
                    help="where the data is prepared (the same folder 'run' will use)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--seeds", type=int, nargs="+", default=None)
+    p.add_argument("--jobs", type=int, default=None, metavar="N", help="runs at once for the wall estimate")
     p.add_argument("--rates-from", type=Path, default=None, metavar="DIR",
                    help="a study's results folder whose measured costs (state.json) give the rates")
     p.set_defaults(func=_plan)
@@ -46,16 +50,17 @@ def register(groups) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from poseaug_stream.mocap.experiment.config import load_config, with_seeds
+    from poseaug_stream.errors import InputError
+    from poseaug_stream.mocap.experiment.config import load_config, with_jobs, with_seeds
 
     config = load_config(args.config, quick=args.quick)
-    if args.seeds:
-        try:
-            config = with_seeds(config, tuple(args.seeds))
-        except ValueError as exc:
-            from poseaug_stream.errors import InputError
-
-            raise InputError(None, "--seeds", str(exc)) from None
+    for flag, value, change in (("--seeds", args.seeds, lambda c, v: with_seeds(c, tuple(v))),
+                                ("--jobs", getattr(args, "jobs", None), with_jobs)):
+        if value is not None:
+            try:
+                config = change(config, value)
+            except ValueError as exc:
+                raise InputError(None, flag, str(exc)) from None
     return config
 
 
@@ -77,18 +82,20 @@ def _plan(args: argparse.Namespace) -> int:
     from poseaug_stream.mocap.experiment.report import estimate_study, measured_rates
     from poseaug_stream.mocap.experiment.runner import StudyState, plan_study
 
-    rows = plan_study(_config(args), args.output)
+    config = _config(args)
+    rows = plan_study(config, args.output)
     rates = {}
     if args.rates_from is not None:
         rates = measured_rates(StudyState(args.rates_from / "state.json").units)
     cpu = estimate_study(rows, rates, "cpu")
-    wall = estimate_study(rows, rates, "wall")
+    wall = estimate_study(rows, rates, "wall", jobs=config.study.jobs)
     print(f"{'unit':<40} {'work':>14} {'cpu min':>9} {'wall min':>9}")
     for c, w in zip(cpu["units"], wall["units"]):
         fmt = lambda s: "-" if s is None else f"{s / 60:.1f}"  # noqa: E731
         print(f"{c['key']:<40} {c['work']:>14,} {fmt(c['seconds']):>9} {fmt(w['seconds']):>9}")
     if rates:
-        print(f"total: {cpu['total_s'] / 3600:.2f} CPU hours, {wall['total_s'] / 3600:.2f} wall hours at the measured "
+        print(f"total: {cpu['total_s'] / 3600:.2f} CPU hours, {wall['total_s'] / 3600:.2f} wall hours "
+              f"({config.study.jobs} runs at once) at the measured "
               f"rates of {args.rates_from}" + (f" (no rate for {cpu['missing']})" if cpu["missing"] else ""))
     return 0
 

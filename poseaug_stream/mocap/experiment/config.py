@@ -2,7 +2,7 @@
 
 File layout (every table optional except ``[[arms]]``; see ``examples/experiment_bandai.toml``)::
 
-    [study]       name, seeds, threads, physics_workers, physics_executor, metrics
+    [study]       name, seeds, threads, physics_workers, physics_executor, jobs, metrics
     [data]        kind = "bandai" | "generated" | "dataset" and its settings (DataSettings)
     [vae]         any field of poseaug_stream.augment.train_vae.TrainConfig (stage 1 training)
     [generation]  any field of poseaug_stream.augment.generate.GenerationConfig except ``times``
@@ -81,6 +81,9 @@ class StudySettings:
             cores; on it, 1 thread ran as fast as 2 for these small models).
         physics_workers: processes of stage 2 (one sequence per core is its fast layout).
         physics_executor: "process" (worker processes) or "serial" (in this process: tests).
+        jobs: TransPose runs trained at once, each in its own process with ``threads`` torch
+            threads (2 on the 2-core machine: runs are independent, and one small model does not
+            keep two cores busy). Results do not depend on it.
         metrics: columns of the table, in order (TransPose evaluation keys; the first one is
             the headline metric of the plot's first panel).
     """
@@ -90,6 +93,7 @@ class StudySettings:
     threads: int = 1
     physics_workers: int = 2
     physics_executor: str = "process"
+    jobs: int = 1
     metrics: tuple[str, ...] = ("pos_cm", "ang_deg", "sip_deg", "jitter")
 
     def __post_init__(self) -> None:
@@ -98,7 +102,7 @@ class StudySettings:
         object.__setattr__(self, "seeds", _int_tuple("seeds", self.seeds, 0))
         if not self.seeds:
             raise ValueError("seeds must not be empty")
-        for name in ("threads", "physics_workers"):
+        for name in ("threads", "physics_workers", "jobs"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
@@ -403,5 +407,10 @@ def with_seeds(config: ExperimentConfig, seeds: tuple[int, ...]) -> ExperimentCo
     return replace(config, study=replace(config.study, seeds=tuple(seeds)))
 
 
+def with_jobs(config: ExperimentConfig, jobs: int) -> ExperimentConfig:
+    """The same study with ``jobs`` TransPose runs at once (the CLI's ``--jobs``)."""
+    return replace(config, study=replace(config.study, jobs=jobs))
+
+
 __all__ = ["ARM_KINDS", "ArmConfig", "DataSettings", "ExperimentConfig", "StudySettings", "load_config",
-           "parse_config", "slugify", "with_seeds"]
+           "parse_config", "slugify", "with_jobs", "with_seeds"]

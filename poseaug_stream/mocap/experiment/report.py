@@ -298,9 +298,11 @@ def measured_rates(units: dict[str, dict[str, Any]]) -> dict[str, float]:
     return out
 
 
-def estimate_study(plan: list[dict[str, Any]], rates: dict[str, float], kind: str = "cpu") -> dict[str, Any]:
+def estimate_study(plan: list[dict[str, Any]], rates: dict[str, float], kind: str = "cpu", jobs: int = 1) -> dict[str, Any]:
     """Seconds of every planned unit (rows with ``unit`` = vae/augment/physics/run and ``work``:
-    frame-epochs or frames) at ``rates`` (:func:`measured_rates`; ``kind`` "cpu" or "wall")."""
+    frame-epochs or frames) at ``rates`` (:func:`measured_rates`; ``kind`` "cpu" or "wall").
+    ``total_s`` is their sum, except that with ``kind`` "wall" the runs count ``1 / jobs``
+    (``jobs`` of them train at once; the stages run one after the other)."""
     names = {"run": ("transpose", "frame_epoch"), "vae": ("vae", "frame_epoch"), "augment": ("generate", "frame"),
              "physics": ("physics", "frame")}
     per_unit, total = [], 0.0
@@ -310,7 +312,8 @@ def estimate_study(plan: list[dict[str, Any]], rates: dict[str, float], kind: st
         seconds = None if rate is None else row["work"] * rate + (
             rates.get("transpose_eval_s_per_run", 0.0) if row["unit"] == "run" else 0.0)
         per_unit.append({**row, "seconds": seconds})
-        total += seconds or 0.0
+        share = 1.0 / jobs if kind == "wall" and row["unit"] == "run" else 1.0
+        total += (seconds or 0.0) * share
     return {"units": per_unit, "total_s": total, "missing": sorted({r["unit"] for r in per_unit if r["seconds"] is None})}
 
 

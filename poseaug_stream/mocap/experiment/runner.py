@@ -28,13 +28,14 @@ keeps its weights (a later ``--dip`` evaluates them) but not its resumable train
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
 import resource
 import shutil
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -138,6 +139,87 @@ def _child_cpu_s() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
+RESULT_FILE = "result.json"
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """Everything one TransPose run needs, picklable for a worker process."""
+
+    label: str
+    trainset_root: Path
+    trainset: dict[str, Any]
+    run_dir: Path
+    config: Any  # poseaug_stream.mocap.train.TrainConfig
+    features_dir: Path
+    test_root: Path
+    test_imu_noise: str
+    test_noise_seed: int
+    data_fingerprint: str
+    threads: int
+    progress: bool
+    fingerprint: str
+
+
+@functools.lru_cache(maxsize=2)
+def _test_items(root: Path, imu_noise: str, noise_seed: int, data_fp: str) -> list:
+    """The fixed test set (IMU with the test-side noise model, one draw), once per process and
+    data version ``data_fp``."""
+    from poseaug_stream.mocap.evaluate import dataset_items
+
+    return list(dataset_items(root, "test", imu_noise, noise_seed))
+
+
+def train_and_evaluate(job: RunJob) -> dict[str, Any]:
+    """Train (or resume) ``job``'s TransPose run, evaluate it on the test set; the unit's result
+    plus ``spent`` (this call's wall/CPU seconds). The result is also left in the run folder
+    (``result.json``, fingerprinted), so a run finished just before an interruption is not
+    trained again."""
+    import torch
+
+    from poseaug_stream.mocap.evaluate import evaluate_items
+    from poseaug_stream.mocap.model import load_model
+    from poseaug_stream.mocap.run_files import STATE_FILE as TP_STATE
+    from poseaug_stream.mocap.train import MODEL_FILE, train
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    done_file = job.run_dir / RESULT_FILE
+    if done_file.is_file() and (job.run_dir / MODEL_FILE).is_file():
+        try:
+            saved = json.loads(done_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            saved = {}
+        if saved.get("fingerprint") == job.fingerprint:
+            return {**saved, "spent": {"wall_s": 0.0, "cpu_s": 0.0, "child_cpu_s": 0.0}}
+    torch.set_num_threads(job.threads)
+    resume = (job.run_dir / TP_STATE).is_file()
+    res = train(job.trainset_root, job.run_dir, job.config, resume=resume, progress=job.progress,
+                cache_dir=job.features_dir)
+    t_eval = time.perf_counter()
+    net, extra = load_model(job.run_dir / MODEL_FILE)
+    report = evaluate_items(net, _test_items(job.test_root, job.test_imu_noise, job.test_noise_seed, job.data_fingerprint))
+    report.source = f"study test split: {job.test_root} (imu_noise={job.test_imu_noise}, seed={job.test_noise_seed})"
+    atomic_write_json(job.run_dir / "eval_test.json", report.as_json())
+    last = res.history[-1] if res.history else {}
+    result = {"test": report.metrics, "best_epoch": extra.get("epoch"), "epochs": job.config.epochs,
+              "trained_epochs": len(res.history), "stopped_early": res.stopped_early, "trainset": job.trainset,
+              "train_wall_s": last.get("elapsed_s"), "train_cpu_s": last.get("cpu_elapsed_s"),
+              "eval_s": round(time.perf_counter() - t_eval, 2), "fingerprint": job.fingerprint}
+    atomic_write_json(done_file, result)
+    (job.run_dir / TP_STATE).unlink(missing_ok=True)  # 3x the weights; only needed to resume
+    return {**result, "spent": {"wall_s": round(time.perf_counter() - t0, 2),
+                                "cpu_s": round(time.process_time() - c0, 2), "child_cpu_s": 0.0}}
+
+
+def _strip_spent(result: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in result.items() if k != "spent"}
+
+
+def _init_worker(level: int) -> None:
+    """Logging in a spawned run worker (the parent's configuration is not inherited)."""
+    logging.basicConfig(level=level, format="%(levelname)s [%(processName)s] %(name)s: %(message)s")
+
+
 class StudyRunner:
     """Runs (or resumes) a study into ``results_dir``; see the module docstring."""
 
@@ -154,7 +236,6 @@ class StudyRunner:
             atomic_write_text(self.root / ".gitignore", GITIGNORE)
         self.state = StudyState(self.root / STATE_FILE)
         self.variants = plan_variants(config)
-        self._test_items = None
         self._data_fp = ""
         self._index = None
         self._sources: dict[tuple[Source, int | None], tuple[Path, str]] = {}
@@ -163,12 +244,13 @@ class StudyRunner:
 
     # -- unit bookkeeping ---------------------------------------------------------------------
 
-    def _unit(self, key: str, fp: str, work: Callable[[bool], dict[str, Any]], outputs: list[Path],
-              label: str | None = None) -> dict[str, Any]:
-        """Run ``work(resuming)`` unless ``key`` is done with fingerprint ``fp``; returns its result."""
+    def _start(self, key: str, fp: str, outputs: list[Path], label: str | None = None) -> dict[str, Any] | None:
+        """Mark ``key`` running unless it is done with fingerprint ``fp`` (then None). Returns
+        ``{"resuming": bool, "spent": time already recorded}``; when the settings changed, the
+        stale ``outputs`` are removed first."""
         rec = self.state.get(key)
         if rec is not None and rec.get("fingerprint") == fp and rec.get("status") == "done":
-            return rec["result"]
+            return None
         resuming = rec is not None and rec.get("fingerprint") == fp
         if rec is not None and not resuming:
             log.info("%s: settings changed since it ran: starting it again", key)
@@ -176,11 +258,26 @@ class StudyRunner:
                 if path.is_dir():
                     shutil.rmtree(path)
         log.info("%s %s", "resuming" if resuming else "starting", label or key)
-        t0, c0, k0 = time.perf_counter(), time.process_time(), _child_cpu_s()
         self.state.update(key, fingerprint=fp, status="running", started=time.strftime("%Y-%m-%dT%H:%M:%S"),
                           error=None)
+        return {"resuming": resuming, "spent": dict(rec.get("spent") or {}) if resuming else {}}
+
+    def _finish(self, key: str, label: str | None, result: dict[str, Any], spent: dict[str, float],
+                started: dict[str, Any]) -> None:
+        prev = started["spent"]
+        total = {k: round(v + float(prev.get(k, 0.0)), 2) for k, v in spent.items()}
+        self.state.update(key, status="done", result=result, spent=total, finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        log.info("%s done in %.0f s (cpu %.0f s)", label or key, spent["wall_s"], spent["cpu_s"] + spent["child_cpu_s"])
+
+    def _unit(self, key: str, fp: str, work: Callable[[bool], dict[str, Any]], outputs: list[Path],
+              label: str | None = None) -> dict[str, Any]:
+        """Run ``work(resuming)`` unless ``key`` is done with fingerprint ``fp``; returns its result."""
+        started = self._start(key, fp, outputs, label)
+        if started is None:
+            return self.state.get(key)["result"]
+        t0, c0, k0 = time.perf_counter(), time.process_time(), _child_cpu_s()
         try:
-            result = work(resuming)
+            result = work(started["resuming"])
         except KeyboardInterrupt:
             self.state.update(key, status="interrupted")
             raise
@@ -189,11 +286,7 @@ class StudyRunner:
             raise
         spent = {"wall_s": round(time.perf_counter() - t0, 2), "cpu_s": round(time.process_time() - c0, 2),
                  "child_cpu_s": round(_child_cpu_s() - k0, 2)}
-        prev = rec.get("spent", {}) if resuming and rec else {}
-        total = {k: round(v + float(prev.get(k, 0.0)), 2) for k, v in spent.items()}
-        self.state.update(key, status="done", result=result, spent=total,
-                          finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
-        log.info("%s done in %.0f s (cpu %.0f s)", label or key, spent["wall_s"], spent["cpu_s"] + spent["child_cpu_s"])
+        self._finish(key, label, result, spent, started)
         return result
 
     # -- stages -------------------------------------------------------------------------------
@@ -331,46 +424,31 @@ class StudyRunner:
 
     def test_items(self) -> list:
         """The fixed test set (IMU with the test-side noise model, one draw for every run)."""
-        if self._test_items is None:
-            from poseaug_stream.mocap.evaluate import dataset_items
+        d = self.config.data
+        return _test_items(self.data().root, d.test_imu_noise, d.test_noise_seed, self._data_fp)
 
-            d = self.config.data
-            self._test_items = list(dataset_items(self.data().root, "test", d.test_imu_noise, d.test_noise_seed))
-        return self._test_items
-
-    def run(self, variant: Variant, seed: int, label: str | None = None) -> dict[str, Any]:
-        """Train TransPose on ``variant``'s training set with ``seed``, then evaluate it."""
-        from poseaug_stream.mocap.evaluate import evaluate_items
-        from poseaug_stream.mocap.model import load_model
-        from poseaug_stream.mocap.run_files import STATE_FILE as TP_STATE
-        from poseaug_stream.mocap.train import MODEL_FILE, train
-
+    def run_job(self, variant: Variant, seed: int, label: str | None = None) -> tuple[str, "RunJob"]:
+        """The unit key and the self-contained job (picklable: it runs in a worker process with
+        ``jobs`` > 1) that trains TransPose on ``variant``'s training set with ``seed`` and evaluates it."""
         ts, ts_fp = self.trainset(variant, seed)
         basic_frames = sum(e.frames or 0 for e in self.data().ok if e.split == "train")
         cfg = mocap_config(self.config, variant, seed, basic_frames, ts.train_frames)
-        run_dir = self.root / "runs" / f"{variant.key}_s{seed}"
         d = self.config.data
         settings = {k: v for k, v in cfg.as_json().items() if k != "threads"}  # threads change no result
         fp = fingerprint("run", ts_fp, settings, d.test_imu_noise, d.test_noise_seed)
+        job = RunJob(label=label or f"{variant.label}, seed {seed}", trainset_root=ts.root,
+                     trainset=ts.as_json(), run_dir=self.root / "runs" / f"{variant.key}_s{seed}", config=cfg,
+                     features_dir=self.cache / "features", test_root=self.data().root,
+                     test_imu_noise=d.test_imu_noise, test_noise_seed=d.test_noise_seed,
+                     data_fingerprint=self._data_fp, threads=self.config.study.threads,
+                     progress=self.progress, fingerprint=fp)
+        return f"run/{variant.key}/s{seed}", job
 
-        def work(_resuming: bool) -> dict[str, Any]:
-            resume = (run_dir / TP_STATE).is_file()
-            res = train(ts.root, run_dir, cfg, resume=resume, progress=self.progress,
-                        cache_dir=self.cache / "features")
-            t0 = time.perf_counter()
-            net, extra = load_model(run_dir / MODEL_FILE)
-            report = evaluate_items(net, self.test_items())
-            report.source = f"study test split: {self.data().root} (imu_noise={d.test_imu_noise}, seed={d.test_noise_seed})"
-            atomic_write_json(run_dir / "eval_test.json", report.as_json())
-            (run_dir / TP_STATE).unlink(missing_ok=True)  # 3x the weights; only needed to resume
-            last = res.history[-1] if res.history else {}
-            return {"test": report.metrics, "best_epoch": extra.get("epoch"), "epochs": cfg.epochs,
-                    "trained_epochs": len(res.history), "stopped_early": res.stopped_early,
-                    "trainset": ts.as_json(), "train_wall_s": last.get("elapsed_s"),
-                    "train_cpu_s": last.get("cpu_elapsed_s"), "eval_s": round(time.perf_counter() - t0, 2),
-                    "fingerprint": fp}
-
-        return self._unit(f"run/{variant.key}/s{seed}", fp, work, [run_dir], label)
+    def run(self, variant: Variant, seed: int, label: str | None = None) -> dict[str, Any]:
+        """Train TransPose on ``variant``'s training set with ``seed``, then evaluate it (in this process)."""
+        key, job = self.run_job(variant, seed, label)
+        return self._unit(key, job.fingerprint, lambda _resuming: _strip_spent(train_and_evaluate(job)),
+                          [job.run_dir], label)
 
     def dip_eval(self, variant: Variant, seed: int, run_result: dict[str, Any]) -> dict[str, Any]:
         """The run's model on the DIP-IMU test split."""
@@ -408,24 +486,80 @@ class StudyRunner:
                 torch.set_num_threads(threads)
             return write_report(self, started=started, failures=failures)
 
-    def _run_units(self, failures: list[dict[str, str]]) -> None:
-        """Data, then every run seed by seed (the stages each needs on first use)."""
-        self.data()
+    def _planned_runs(self):
+        """(index, total, variant, seed, label) of every run, seed by seed."""
         seeds = self.config.study.seeds
         total = len(seeds) * len(self.variants)
         i = 0
         for seed in seeds:
             for variant in self.variants:
                 i += 1
-                label = f"[{i}/{total}] {variant.label}, seed {seed}"
-                self.trainset(variant, seed)  # the stages it needs: a failure there stops the study
+                yield variant, seed, f"[{i}/{total}] {variant.label}, seed {seed}"
+
+    def _run_units(self, failures: list[dict[str, str]]) -> None:
+        """Data, then every run seed by seed (the stages each needs on first use)."""
+        self.data()
+        if self.config.study.jobs > 1:
+            self._run_units_parallel(failures, self.config.study.jobs)
+            return
+        for variant, seed, label in self._planned_runs():
+            self.trainset(variant, seed)  # the stages it needs: a failure there stops the study
+            try:
+                result = self.run(variant, seed, label)
+                if self.dip is not None:
+                    self.dip_eval(variant, seed, result)
+            except Exception as exc:  # noqa: BLE001 - one failed run is recorded, the others go on
+                log.error("%s failed: %s: %s", label, type(exc).__name__, exc)
+                failures.append({"run": f"{variant.key}/s{seed}", "error": f"{type(exc).__name__}: {exc}"})
+
+    def _run_units_parallel(self, failures: list[dict[str, str]], jobs: int) -> None:
+        """As :meth:`_run_units`, with the TransPose runs in ``jobs`` worker processes.
+
+        This process builds the stages (data, VAEs, copies, physics) in run order while the
+        workers train the runs already submitted, and is the only writer of ``state.json``.
+        Workers are spawned, not forked: this process has run torch (its thread pools do not
+        survive a fork)."""
+        import multiprocessing
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+        pending: dict[Any, tuple[str, Variant, int, str, dict[str, Any]]] = {}
+
+        def collect(done) -> None:
+            for fut in done:
+                key, variant, seed, label, prev = pending.pop(fut)
                 try:
-                    result = self.run(variant, seed, label)
-                    if self.dip is not None:
-                        self.dip_eval(variant, seed, result)
-                except Exception as exc:  # noqa: BLE001 - one failed run is recorded, the others go on
+                    result = fut.result()
+                except Exception as exc:  # noqa: BLE001 - recorded, the others go on
+                    self.state.update(key, status="failed", error=f"{type(exc).__name__}: {exc}")
                     log.error("%s failed: %s: %s", label, type(exc).__name__, exc)
                     failures.append({"run": f"{variant.key}/s{seed}", "error": f"{type(exc).__name__}: {exc}"})
+                    continue
+                self._finish(key, label, _strip_spent(result), result["spent"], prev)
+                if self.dip is not None:
+                    self.dip_eval(variant, seed, result)
+
+        ctx = multiprocessing.get_context("spawn")
+        level = logging.getLogger().getEffectiveLevel()
+        with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(level,)) as pool:
+            try:
+                for variant, seed, label in self._planned_runs():
+                    key, job = self.run_job(variant, seed, label)  # builds the stages it needs
+                    collect([f for f in pending if f.done()])
+                    started = self._start(key, job.fingerprint, [job.run_dir], label)
+                    if started is None:  # done before
+                        if self.dip is not None:
+                            self.dip_eval(variant, seed, self.state.get(key)["result"])
+                        continue
+                    pending[pool.submit(train_and_evaluate, replace(job, progress=False))] = (
+                        key, variant, seed, label, started)
+                while pending:
+                    done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                    collect(done)
+            except BaseException:
+                for key, *_ in pending.values():
+                    self.state.update(key, status="interrupted")
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
 
 
 def run_study(config: ExperimentConfig, results_dir: str | Path, dip: str | Path | None = None,

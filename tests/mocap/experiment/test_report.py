@@ -91,3 +91,9 @@ def test_rates_and_estimate():
                           {"unit": "augment", "key": "a", "work": 10}], rates)
     assert est["units"][0]["seconds"] == pytest.approx(16.0 + 1.0)
     assert est["missing"] == ["augment"] and est["total_s"] == pytest.approx(17.0 + 0.02)
+    plan = [{"unit": "run", "key": "r1", "work": 1600}, {"unit": "run", "key": "r2", "work": 1600},
+            {"unit": "physics", "key": "p", "work": 1000}]
+    one, two = estimate_study(plan, rates, "wall", jobs=1), estimate_study(plan, rates, "wall", jobs=2)
+    stage = rates["physics_wall_s_per_frame"] * 1000
+    assert two["total_s"] - stage == pytest.approx((one["total_s"] - stage) / 2)  # runs share, stages do not
+    assert one["units"] == two["units"]

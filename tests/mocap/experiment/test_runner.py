@@ -111,3 +111,29 @@ def test_one_study_per_folder(tmp_path):
     (tmp_path / ".lock").write_text("999999999")  # a process that is gone: its lock is taken over
     with StudyLock(tmp_path):
         assert (tmp_path / ".lock").read_text() == str(os.getpid())
+
+
+def test_parallel_runs_give_the_sequential_results(tmp_path, data_dir, monkeypatch):
+    """``jobs = 2`` trains the runs in spawned worker processes; every number is the same as one
+    after the other, and the parent records them (state, spent time, report)."""
+    from dataclasses import replace
+
+    cfg = _config(tmp_path, data_dir)
+    seq = run_study(cfg, tmp_path / "seq", progress=False)
+    par_cfg = replace(cfg, study=replace(cfg.study, jobs=2))
+    par = run_study(par_cfg, tmp_path / "par", progress=False)
+    assert not par["failures"] and [r["status"] for r in par["runs"]] == ["done"] * 4
+    for a, b in zip(seq["runs"], par["runs"]):
+        assert (a["variant"], a["seed"]) == (b["variant"], b["seed"])
+        assert a["test"] == b["test"], a["variant"]
+        assert b["spent"]["cpu_s"] > 0
+    state = StudyState(tmp_path / "par" / "state.json")
+    assert all(state.get(f"run/{k}/s0")["status"] == "done" for k in ("noaug", "jitter", "poseaugment-1x", "ours-opt-1x"))
+
+    # a run whose worker finished but whose parent died before recording it is not trained again
+    state.update("run/jitter/s0", status="running")
+    calls = _Counting()
+    monkeypatch.setattr(mocap_train, "train_epoch", calls)
+    again = run_study(cfg, tmp_path / "par", progress=False)
+    assert calls.calls == 0
+    assert again["runs"][1]["test"] == seq["runs"][1]["test"]
