@@ -159,6 +159,7 @@ class RunJob:
     threads: int
     progress: bool
     fingerprint: str
+    announce: bool = False  # log when it starts (in a worker, where it may have waited in the queue)
 
 
 @functools.lru_cache(maxsize=2)
@@ -193,6 +194,8 @@ def train_and_evaluate(job: RunJob) -> dict[str, Any]:
             return {**saved, "spent": {"wall_s": 0.0, "cpu_s": 0.0, "child_cpu_s": 0.0}}
     torch.set_num_threads(job.threads)
     resume = (job.run_dir / TP_STATE).is_file()
+    if job.announce:
+        log.info("%s %s", "resuming" if resume else "starting", job.label)
     res = train(job.trainset_root, job.run_dir, job.config, resume=resume, progress=job.progress,
                 cache_dir=job.features_dir)
     t_eval = time.perf_counter()
@@ -244,10 +247,11 @@ class StudyRunner:
 
     # -- unit bookkeeping ---------------------------------------------------------------------
 
-    def _start(self, key: str, fp: str, outputs: list[Path], label: str | None = None) -> dict[str, Any] | None:
+    def _start(self, key: str, fp: str, outputs: list[Path], label: str | None = None,
+               queued: bool = False) -> dict[str, Any] | None:
         """Mark ``key`` running unless it is done with fingerprint ``fp`` (then None). Returns
         ``{"resuming": bool, "spent": time already recorded}``; when the settings changed, the
-        stale ``outputs`` are removed first."""
+        stale ``outputs`` are removed first. ``queued``: handed to a worker, which says when it starts."""
         rec = self.state.get(key)
         if rec is not None and rec.get("fingerprint") == fp and rec.get("status") == "done":
             return None
@@ -257,7 +261,7 @@ class StudyRunner:
             for path in outputs:
                 if path.is_dir():
                     shutil.rmtree(path)
-        log.info("%s %s", "resuming" if resuming else "starting", label or key)
+        log.info("%s %s", "queued" if queued else "resuming" if resuming else "starting", label or key)
         self.state.update(key, fingerprint=fp, status="running", started=time.strftime("%Y-%m-%dT%H:%M:%S"),
                           error=None)
         return {"resuming": resuming, "spent": dict(rec.get("spent") or {}) if resuming else {}}
@@ -545,12 +549,12 @@ class StudyRunner:
                 for variant, seed, label in self._planned_runs():
                     key, job = self.run_job(variant, seed, label)  # builds the stages it needs
                     collect([f for f in pending if f.done()])
-                    started = self._start(key, job.fingerprint, [job.run_dir], label)
+                    started = self._start(key, job.fingerprint, [job.run_dir], label, queued=True)
                     if started is None:  # done before
                         if self.dip is not None:
                             self.dip_eval(variant, seed, self.state.get(key)["result"])
                         continue
-                    pending[pool.submit(train_and_evaluate, replace(job, progress=False))] = (
+                    pending[pool.submit(train_and_evaluate, replace(job, progress=False, announce=True))] = (
                         key, variant, seed, label, started)
                 while pending:
                     done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
