@@ -20,6 +20,7 @@ def register(groups) -> None:
     p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR")
     p.add_argument("--quick", action="store_true",
                    help="the config's [quick] profile: generated motion, tiny budgets; checks the machinery, not the numbers")
+    p.add_argument("--profile", default=None, metavar="NAME", help="the config's [profiles.NAME] merged over it")
     p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR",
                    help="also evaluate every run on the DIP-IMU test split (subjects s_09, s_10)")
     p.add_argument("--seeds", type=int, nargs="+", default=None, help="override the config's seeds")
@@ -34,6 +35,7 @@ def register(groups) -> None:
     p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR",
                    help="where the data is prepared (the same folder 'run' will use)")
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--profile", default=None, metavar="NAME")
     p.add_argument("--seeds", type=int, nargs="+", default=None)
     p.add_argument("--jobs", type=int, default=None, metavar="N", help="runs at once for the wall estimate")
     p.add_argument("--rates-from", type=Path, default=None, metavar="DIR",
@@ -44,6 +46,7 @@ def register(groups) -> None:
     p.add_argument("config", type=Path, metavar="CONFIG")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR")
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--profile", default=None, metavar="NAME")
     p.add_argument("--seeds", type=int, nargs="+", default=None)
     p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR")
     p.set_defaults(func=_report)
@@ -53,7 +56,7 @@ def _config(args: argparse.Namespace):
     from poseaug_stream.errors import InputError
     from poseaug_stream.mocap.experiment.config import load_config, with_jobs, with_seeds
 
-    config = load_config(args.config, quick=args.quick)
+    config = load_config(args.config, quick=args.quick, profile=args.profile)
     for flag, value, change in (("--seeds", args.seeds, lambda c, v: with_seeds(c, tuple(v))),
                                 ("--jobs", getattr(args, "jobs", None), with_jobs)):
         if value is not None:

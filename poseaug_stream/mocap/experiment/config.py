@@ -12,6 +12,8 @@ File layout (every table optional except ``[[arms]]``; see ``examples/experiment
                   and ``threads`` (the study and the arms give them), plus ``budget``
     [[arms]]      name, kind = "noaug" | "jitter" | "poseaug", and the kind's settings (ArmConfig)
     [quick]       the ``--quick`` profile: tables merged over the ones above (``arms`` replaces)
+    [profiles.X]  more profiles of the same form, chosen with ``--profile X`` (e.g. a longer
+                  budget on fewer arms to check a finding of the main study)
 
 Relative paths are relative to the config file's folder. Every error names the file and the key
 (:class:`~poseaug_stream.errors.InputError`).
@@ -254,7 +256,7 @@ class ExperimentConfig:
     # updates (epochs scaled by basic / arm training frames), separating data from compute.
     budget: str = "epochs"
     source: str = ""  # the config file
-    profile: str = "full"  # "full" or "quick"
+    profile: str = "full"  # "full", "quick" or a [profiles.X] name
 
     def __post_init__(self) -> None:
         if self.budget not in BUDGETS:
@@ -292,7 +294,7 @@ class ExperimentConfig:
 # ---------------------------------------------------------------------------------------------
 # Reading the file
 
-_SECTIONS = ("study", "data", "vae", "generation", "physics", "transpose", "arms", "quick")
+_SECTIONS = ("study", "data", "vae", "generation", "physics", "transpose", "arms", "quick", "profiles")
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -325,8 +327,29 @@ def _resolve(base: Path, text: str) -> str:
     return str(p if p.is_absolute() else (base / p).resolve())
 
 
-def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bool = False) -> ExperimentConfig:
-    """An :class:`ExperimentConfig` from the parsed TOML ``raw`` (paths relative to ``source``'s folder)."""
+def _apply_profile(raw: dict[str, Any], source: Path, profile: str) -> dict[str, Any]:
+    """``raw`` without its profile tables, with ``profile``'s tables merged over it."""
+    profiles = raw.get("profiles", {})
+    if not isinstance(profiles, dict) or not all(isinstance(v, dict) for v in profiles.values()):
+        raise InputError(source, "profiles", "must be tables [profiles.NAME]")
+    where = "quick" if profile == "quick" else f"profiles.{profile}"
+    table = raw.get("quick") if profile == "quick" else profiles.get(profile)
+    if table is None:
+        known = ["quick"] * ("quick" in raw) + sorted(profiles)
+        raise InputError(source, where, f"no such profile in the config (it has: {', '.join(known) or 'none'})")
+    if not isinstance(table, dict):
+        raise InputError(source, where, "must be a table")
+    merged = _merge({k: v for k, v in raw.items() if k not in ("quick", "profiles")}, table)
+    unknown = sorted(set(merged) - set(_SECTIONS))
+    if unknown or "quick" in table or "profiles" in table:
+        raise InputError(source, f"{where}.{(unknown or ['quick'])[0]}", "unknown table")
+    return merged
+
+
+def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bool = False,
+                 profile: str | None = None) -> ExperimentConfig:
+    """An :class:`ExperimentConfig` from the parsed TOML ``raw`` (paths relative to ``source``'s folder),
+    with the ``profile`` (``quick=True`` is ``profile="quick"``) merged over its tables."""
     from poseaug_stream.augment.generate import GenerationConfig
     from poseaug_stream.augment.physics.config import PhysicsConfig
     from poseaug_stream.augment.train_vae import TrainConfig as VAETrainConfig
@@ -337,12 +360,13 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
     if unknown:
         raise InputError(source, unknown[0], f"unknown table (known: {', '.join(_SECTIONS)})")
     if quick:
-        if "quick" not in raw:
-            raise InputError(source, "quick", "--quick needs a [quick] table in the config")
-        raw = _merge({k: v for k, v in raw.items() if k != "quick"}, raw["quick"])
-        unknown = sorted(set(raw) - set(_SECTIONS))
-        if unknown:
-            raise InputError(source, f"quick.{unknown[0]}", "unknown table")
+        if profile not in (None, "quick"):
+            raise InputError(source, "profile", f"--quick and --profile {profile} exclude each other")
+        profile = "quick"
+    if profile is not None:
+        raw = _apply_profile(raw, source, profile)
+    else:
+        raw = {k: v for k, v in raw.items() if k not in ("quick", "profiles")}
     base = source.parent
     study = _build(StudySettings, raw.get("study", {}), source, "study")
     data_table = dict(raw.get("data", {}))
@@ -385,13 +409,14 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
         arms.append(_build(ArmConfig, table, source, where))
     try:
         return ExperimentConfig(study, data, vae, generation, physics, transpose, tuple(arms), per_seed, budget,
-                                str(source), "quick" if quick else "full")
+                                str(source), profile or "full")
     except ValueError as exc:
         raise InputError(source, "arms", str(exc)) from None
 
 
-def load_config(path: str | Path, quick: bool = False) -> ExperimentConfig:
-    """Read a study config file (TOML); ``quick`` applies its ``[quick]`` profile."""
+def load_config(path: str | Path, quick: bool = False, profile: str | None = None) -> ExperimentConfig:
+    """Read a study config file (TOML); ``quick`` applies its ``[quick]`` profile, ``profile`` a
+    ``[profiles.NAME]`` one."""
     path = Path(path)
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -399,7 +424,7 @@ def load_config(path: str | Path, quick: bool = False) -> ExperimentConfig:
         raise InputError(path, None, "no such config file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, None, f"not valid TOML ({exc})") from None
-    return parse_config(raw, path.resolve(), quick)
+    return parse_config(raw, path.resolve(), quick, profile)
 
 
 def with_seeds(config: ExperimentConfig, seeds: tuple[int, ...]) -> ExperimentConfig:

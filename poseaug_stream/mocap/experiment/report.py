@@ -153,6 +153,9 @@ def format_markdown(results: dict[str, Any]) -> str:
     out = [f"# {cfg['study']['name']}: TransPose trained with and without PoseAugment", ""]
     if results.get("profile") == "quick":
         out += ["**Quick profile: checks the machinery on tiny data and budgets; the numbers mean nothing.**", ""]
+    elif results.get("profile") not in (None, "full"):
+        out += [f"Profile `{results['profile']}` of the config (its `[profiles.{results['profile']}]` tables "
+                "merged over the main study's).", ""]
     out += [f"- Command: `{results.get('command') or '(library call)'}`",
             f"- Machine: {results['machine'].get('cpu')}, {results['machine'].get('usable_cores')} usable cores, "
             f"load average {results['machine'].get('load_average')} at the end; torch {results['machine'].get('torch')}",

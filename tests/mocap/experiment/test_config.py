@@ -94,3 +94,22 @@ def test_file_errors(tmp_path):
 def test_relative_paths_are_relative_to_the_config_file(tmp_path):
     cfg = parse_config(_raw(data={"kind": "dataset", "path": "sets/basic"}), tmp_path / "conf" / "s.toml")
     assert cfg.data.path == str((tmp_path / "conf" / "sets" / "basic").resolve())
+
+
+def test_named_profiles_merge_and_errors_name_them(tmp_path):
+    long = load_config(SHIPPED, profile="long")
+    full = load_config(SHIPPED)
+    assert long.profile == "long" and long.study.seeds == (0,)
+    assert long.transpose.epochs == 3 * full.transpose.epochs and long.transpose.batch_size == full.transpose.batch_size
+    assert [a.name for a in long.arms] == ["NoAug", "PoseAugment"] and long.arm("PoseAugment").times == (4,)
+    assert long.data == full.data and long.vae == full.vae  # the same basic set and stage 1
+    with pytest.raises(InputError, match=r"profiles\.nope.*it has: quick, long"):
+        load_config(SHIPPED, profile="nope")
+    with pytest.raises(InputError, match="exclude each other"):
+        load_config(SHIPPED, quick=True, profile="long")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[data]\nkind = "generated"\n[[arms]]\nname = "N"\nkind = "noaug"\n'
+                   '[profiles.x]\nstudy = { seeds = [1] }\nextra = { a = 1 }\n')
+    with pytest.raises(InputError, match=r"profiles\.x\.extra.*unknown table"):
+        load_config(bad, profile="x")
+    assert load_config(bad).study.seeds == (0, 1, 2)  # profiles do nothing unless chosen
