@@ -159,8 +159,10 @@ def format_markdown(results: dict[str, Any]) -> str:
     out += [f"- Command: `{results.get('command') or '(library call)'}`",
             f"- Machine: {results['machine'].get('cpu')}, {results['machine'].get('usable_cores')} usable cores, "
             f"load average {results['machine'].get('load_average')} at the end; torch {results['machine'].get('torch')}",
-            f"- Ran {results.get('started')} to {results.get('finished')}; wall {results['costs'].get('total_wall_s', 0) / 60:.0f} min "
-            f"over all units (CPU {results['costs'].get('total_cpu_s', 0) / 60:.0f} min)"]
+            f"- Ran {results.get('started')} to {results.get('finished')} (the last invocation); the units' wall times sum to "
+            f"{results['costs'].get('total_wall_s', 0) / 60:.0f} min, CPU {results['costs'].get('total_cpu_s', 0) / 60:.0f} min"
+            + (f" ({jobs} TransPose runs at once, so their wall times overlap)" if (jobs := cfg['study'].get('jobs', 1)) > 1
+               else "")]
     desc = data.get("kind")
     if desc == "bandai":
         desc = (f"Bandai Namco ds1, contents {', '.join(data['contents'])}; basic set = styles "
