@@ -491,7 +491,7 @@ class StudyRunner:
             return write_report(self, started=started, failures=failures)
 
     def _planned_runs(self):
-        """(index, total, variant, seed, label) of every run, seed by seed."""
+        """(variant, seed, label) of every run, seed by seed."""
         seeds = self.config.study.seeds
         total = len(seeds) * len(self.variants)
         i = 0
