@@ -12,6 +12,11 @@ positions ``p_tj`` and rotations ``R_tj`` and its ``K`` augmented copies ``p^k_t
 
 Rotations are global joint orientations (what an IMU on the segment would see). A dataset's
 value is the frame-weighted mean over its clips (:meth:`FidelityDiversity.combine`).
+
+What TransPose learns from is the copies' virtual IMU, where small position errors become large
+acceleration errors (a second derivative): :func:`imu_fidelity` compares a copy's synthesized
+IMU with its source's, sensor by sensor (RMS of the free acceleration, of the acceleration
+difference, and the mean orientation difference).
 """
 
 from __future__ import annotations
@@ -73,6 +78,67 @@ def fidelity_diversity(original: MotionSequence, copies: list[MotionSequence]) -
     gt_rot, gt_pos = original.forward_kinematics()
     fk = [c.forward_kinematics() for c in copies]
     return fidelity_diversity_arrays(gt_pos, gt_rot, np.stack([p for _, p in fk]), np.stack([r for r, _ in fk]))
+
+
+@dataclass(frozen=True)
+class ImuFidelity:
+    """Per-sensor (S,) means over copies and frames: ``acc_rms_source_m_s2`` / ``acc_rms_copy_m_s2``
+    (RMS magnitude of the global free acceleration), ``acc_err_rms_m_s2`` (RMS magnitude of copy
+    minus source), ``ori_err_deg`` (mean angle between the sensor orientations)."""
+
+    acc_rms_source_m_s2: np.ndarray
+    acc_rms_copy_m_s2: np.ndarray
+    acc_err_rms_m_s2: np.ndarray
+    ori_err_deg: np.ndarray
+    frames: int
+
+    @property
+    def acc_err_rel(self) -> float:
+        """Acceleration error relative to the source signal, over all sensors: sqrt(sum err^2 / sum src^2)."""
+        src = float((self.acc_rms_source_m_s2 ** 2).sum())
+        return float(np.sqrt((self.acc_err_rms_m_s2 ** 2).sum() / src)) if src > 0 else float("nan")
+
+    def as_dict(self) -> dict[str, object]:
+        return {"acc_rms_source_m_s2": self.acc_rms_source_m_s2.round(4).tolist(),
+                "acc_rms_copy_m_s2": self.acc_rms_copy_m_s2.round(4).tolist(),
+                "acc_err_rms_m_s2": self.acc_err_rms_m_s2.round(4).tolist(),
+                "ori_err_deg": self.ori_err_deg.round(4).tolist(), "acc_err_rel": self.acc_err_rel,
+                "frames": self.frames}
+
+    @staticmethod
+    def combine(items: list["ImuFidelity"]) -> "ImuFidelity":
+        """Frame-weighted means of per-clip values (RMS values combined as mean squares)."""
+        n = sum(i.frames for i in items)
+        if n == 0:
+            raise ValueError("no frames to combine")
+        w = [i.frames / n for i in items]
+        rms = lambda f: np.sqrt(sum(wi * getattr(i, f) ** 2 for wi, i in zip(w, items)))  # noqa: E731
+        ori = sum(wi * i.ori_err_deg for wi, i in zip(w, items))
+        return ImuFidelity(rms("acc_rms_source_m_s2"), rms("acc_rms_copy_m_s2"), rms("acc_err_rms_m_s2"), ori, n)
+
+
+def imu_fidelity(original: MotionSequence, copies: list[MotionSequence]) -> ImuFidelity:
+    """:class:`ImuFidelity` of ``copies`` of ``original``: the same virtual IMU synthesis (global
+    free acceleration, the default sites and smoothing) on each, compared frame by frame."""
+    from poseaug_stream.imu.synth import synthesize_imu
+
+    if not copies:
+        raise ValueError("need at least one augmented copy")
+    src = synthesize_imu(original)
+    t = src.acc_m_s2.shape[0]
+    mean_sq = {"src": 0.0, "copy": 0.0, "err": 0.0}
+    ori = 0.0
+    for c in copies:
+        imu = synthesize_imu(c)
+        if imu.acc_m_s2.shape != src.acc_m_s2.shape:
+            raise ValueError(f"copy {c.name}: IMU {imu.acc_m_s2.shape} does not match the original's {src.acc_m_s2.shape}")
+        mean_sq["src"] = mean_sq["src"] + (src.acc_m_s2 ** 2).sum(-1).mean(0)
+        mean_sq["copy"] = mean_sq["copy"] + (imu.acc_m_s2 ** 2).sum(-1).mean(0)
+        mean_sq["err"] = mean_sq["err"] + ((imu.acc_m_s2 - src.acc_m_s2) ** 2).sum(-1).mean(0)
+        ori = ori + np.degrees(angle_between(src.ori, imu.ori)).mean(0)
+    k = len(copies)
+    return ImuFidelity(np.sqrt(mean_sq["src"] / k), np.sqrt(mean_sq["copy"] / k), np.sqrt(mean_sq["err"] / k),
+                       ori / k, int(t))
 
 
 def jitter(joints_m: np.ndarray, fps: float) -> float:

@@ -13,6 +13,7 @@ per training frame and epoch, generation and physics CPU seconds per output fram
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import platform
@@ -115,19 +116,27 @@ def baseline_label(results: dict[str, Any]) -> str:
 
 
 def format_sources(results: dict[str, Any]) -> str:
-    """Fidelity/diversity and jitter of every augmentation source."""
+    """Fidelity/diversity, jitter and IMU-space error of every augmentation source."""
     rows = results.get("sources", [])
     if not rows:
         return ""
     lines = ["| Copies | Clips x copies | e_pos (cm) | d_pos (cm) | e_rot (deg) | d_rot (deg) | "
-             "Jitter copies / source (100 m/s^3) | Physics fallback frames |", "|" + "---|" * 8]
+             "Jitter copies / source (100 m/s^3) | IMU acc error (% of source RMS) | IMU ori error (deg) | "
+             "Physics fallback frames |", "|" + "---|" * 10]
+    nan = float("nan")
     for r in rows:
         m = r["metrics"]
         fb = r.get("fallback_frames")
-        lines.append(f"| {r['label']} | {r.get('copies', '–')} | {m.get('e_pos_cm', float('nan')):.2f} | "
-                     f"{m.get('d_pos_cm', float('nan')):.2f} | {m.get('e_rot_deg', float('nan')):.2f} | "
-                     f"{m.get('d_rot_deg', float('nan')):.2f} | {m.get('jitter_copies', float('nan')):.1f} / "
-                     f"{m.get('jitter_source', float('nan')):.1f} | {'–' if fb is None else fb} |")
+        num = lambda k, scale=1.0, fmt=".1f": "–" if m.get(k) is None else f"{m[k] * scale:{fmt}}"  # noqa: E731
+        lines.append(f"| {r['label']} | {r.get('copies', '–')} | {m.get('e_pos_cm', nan):.2f} | "
+                     f"{m.get('d_pos_cm', nan):.2f} | {m.get('e_rot_deg', nan):.2f} | "
+                     f"{m.get('d_rot_deg', nan):.2f} | {m.get('jitter_copies', nan):.1f} / "
+                     f"{m.get('jitter_source', nan):.1f} | {num('imu_acc_err_rel', 100.0, '.0f')} | "
+                     f"{num('imu_ori_err_deg', 1.0, '.2f')} | {'–' if fb is None else fb} |")
+    if any(r["metrics"].get("imu") for r in rows):
+        lines += ["", "IMU error: each copy's virtual IMU (global free acceleration, sensor orientation) against "
+                  "its source clip's, frame by frame; the acceleration error is the RMS difference over the six "
+                  "sensors relative to the source signal's RMS (per sensor in results.json)."]
     return "\n".join(lines)
 
 
@@ -140,7 +149,7 @@ def format_costs(results: dict[str, Any]) -> str:
     rates = c.get("rates", {})
     if rates:
         lines.append("")
-        lines.append("Measured rates (CPU): " + ", ".join(f"{k} {v:.3g}" for k, v in sorted(rates.items())))
+        lines.append("Measured rates: " + ", ".join(f"{k} {v:.3g}" for k, v in sorted(rates.items())))
     return "\n".join(lines)
 
 
@@ -159,7 +168,8 @@ def format_markdown(results: dict[str, Any]) -> str:
     out += [f"- Command: `{results.get('command') or '(library call)'}`",
             f"- Machine: {results['machine'].get('cpu')}, {results['machine'].get('usable_cores')} usable cores, "
             f"load average {results['machine'].get('load_average')} at the end; torch {results['machine'].get('torch')}",
-            f"- Ran {results.get('started')} to {results.get('finished')} (the last invocation); the units' wall times sum to "
+            (f"- Ran {results['started']} to {results['finished']} (the last invocation)" if results.get("started")
+             else f"- Report rewritten {results.get('finished')}") + "; the units' wall times sum to "
             f"{results['costs'].get('total_wall_s', 0) / 60:.0f} min, CPU {results['costs'].get('total_cpu_s', 0) / 60:.0f} min"
             + (f" ({jobs} TransPose runs at once, so their wall times overlap)" if (jobs := cfg['study'].get('jobs', 1)) > 1
                else "")]
@@ -362,16 +372,21 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
             metrics = {k: r.get(k) for k in ("e_pos_cm", "d_pos_cm", "e_rot_deg", "d_rot_deg")}
             metrics["jitter_copies"] = r.get("jitter_augmented_100m_s3", r.get("jitter_copies_100m_s3"))
             metrics["jitter_source"] = r.get("jitter_source_100m_s3")
+            imu = (units.get(f"imu/{key}") or {}).get("result") or {}
+            metrics["imu_acc_err_rel"] = imu.get("acc_err_rel")
+            metrics["imu_ori_err_deg"] = float(np.mean(imu["ori_err_deg"])) if imu.get("ori_err_deg") else None
+            metrics["imu"] = imu or None
             decoder = key.split("/")[1]
             sources.append({"key": key, "label": f"{decoder} decoder, {'after physics' if kind == 'physics' else 'kinematic'}"
                             + (f" ({key.split('/')[2]})" if key.count("/") > 1 else ""),
                             "copies": r.get("copies") or r.get("sequences"), "metrics": metrics,
                             "fallback_frames": r.get("fallback_frames") if kind == "physics" else None})
     data_rec = units.get("data", {})
+    command = runner.command or _previous_command(runner.root / RESULTS_FILE)
     costs = stage_costs(units)
     costs["rates"] = measured_rates(units)
     return {
-        "format": RESULTS_FORMAT, "version": 1, "profile": config.profile, "command": runner.command,
+        "format": RESULTS_FORMAT, "version": 1, "profile": config.profile, "command": command,
         "started": started, "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "machine": machine_info(),
         "config": config.as_json(), "data": data_rec.get("result", {}), "baseline": baseline,
         "variants": variants, "runs": runs, "summary": summary, "sources": sources,
@@ -379,6 +394,14 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                    for k, r in units.items() if not k.startswith(("run/", "dip/"))},
         "failures": failures or [], "costs": costs, "dip": None if runner.dip is None else str(runner.dip),
     }
+
+
+def _previous_command(path: Path) -> str | None:
+    """The command an earlier ``results.json`` recorded (a rewritten report keeps it)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("command")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def write_report(runner: "StudyRunner", started: str | None = None,

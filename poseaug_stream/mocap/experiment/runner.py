@@ -7,6 +7,7 @@ and upstream unit it depends on):
 2. ``vae/<decoder>`` - stage 1 training on the basic train split (val split for validation);
 3. ``augment/<decoder>[/s<seed>]`` - the kinematic copies, as many as the largest factor;
 4. ``physics/<decoder>[/s<seed>]`` - stage 2 on those copies (when an arm uses physics);
+   ``imu/augment/...`` and ``imu/physics/...``: the copies' virtual IMU against their sources';
 5. ``run/<variant>/s<seed>`` - TransPose training on the variant's training set, then the
    evaluation on the fixed test set (IMU with the test-side noise model, a fixed draw);
 6. ``dip/<variant>/s<seed>`` - the same model on the DIP-IMU test split (with ``dip``).
@@ -386,6 +387,7 @@ class StudyRunner:
 
         self._unit(f"augment/{source.decoder}{suffix}", kin_fp, generate, [kin_dir],
                    f"augmentation ({source.decoder} decoder, {times}x)")
+        self._imu_fidelity(f"augment/{source.decoder}{suffix}", kin_fp, clips, kin_dir, times)
         result = (kin_dir, kin_fp)
         if source.physics:
             phys_dir = base / "physics"
@@ -409,9 +411,23 @@ class StudyRunner:
 
             self._unit(f"physics/{source.decoder}{suffix}", phys_fp, optimise, [phys_dir],
                        f"physics ({source.decoder} decoder, {times}x)")
+            self._imu_fidelity(f"physics/{source.decoder}{suffix}", phys_fp, clips, phys_dir, times)
             result = (phys_dir, phys_fp)
         self._sources[key] = result
         return result
+
+    def _imu_fidelity(self, stage_key: str, stage_fp: str, clips: list[Path], copies_dir: Path, times: int) -> None:
+        """Unit ``imu/<stage_key>``: the copies' virtual IMU against their sources'
+        (:func:`~poseaug_stream.augment.metrics.imu_fidelity`), for the report."""
+        from poseaug_stream.augment.metrics import ImuFidelity, imu_fidelity
+        from poseaug_stream.data.motion import load_motion
+
+        def work(_resuming: bool) -> dict[str, Any]:
+            items = [imu_fidelity(load_motion(c), [load_motion(copy_path(copies_dir, c, k)) for k in range(times)])
+                     for c in clips]
+            return ImuFidelity.combine(items).as_dict()
+
+        self._unit(f"imu/{stage_key}", fingerprint("imu", stage_fp, 1), work, [], f"IMU fidelity of {stage_key}")
 
     def trainset(self, variant: Variant, seed: int) -> tuple[TrainSet, str]:
         """The training set of ``variant`` (copies of ``seed``'s augmentation when per seed)."""

@@ -103,7 +103,7 @@ def test_named_profiles_merge_and_errors_name_them(tmp_path):
     assert long.transpose.epochs == 3 * full.transpose.epochs and long.transpose.batch_size == full.transpose.batch_size
     assert [a.name for a in long.arms] == ["NoAug", "PoseAugment"] and long.arm("PoseAugment").times == (4,)
     assert long.data == full.data and long.vae == full.vae  # the same basic set and stage 1
-    with pytest.raises(InputError, match=r"profiles\.nope.*it has: quick, long"):
+    with pytest.raises(InputError, match=r"profiles\.nope.*it has: quick, diverse, long"):
         load_config(SHIPPED, profile="nope")
     with pytest.raises(InputError, match="exclude each other"):
         load_config(SHIPPED, quick=True, profile="long")

@@ -79,6 +79,9 @@ def test_interrupted_arm_resumes_and_changed_arms_rerun(tmp_path, data_dir, monk
     assert any("/kinematic/" in e["file"] for e in ts_ours["entries"])
     assert any("/physics/" in e["file"] for e in ts_pa["entries"])
     assert {s["key"] for s in results["sources"]} == {"augment/poseaugment", "physics/poseaugment"}
+    for src in results["sources"]:  # the copies' IMU against their sources', per sensor
+        assert 0 < src["metrics"]["imu_acc_err_rel"] < 10 and len(src["metrics"]["imu"]["acc_err_rms_m_s2"]) == 6
+    assert "IMU acc error (% of source RMS)" in table
     assert results["costs"]["rates"]["transpose_cpu_s_per_frame_epoch"] > 0
 
     # 3. Jitter's sigma changed and DIP given: only Jitter trains again; every run is scored on DIP
