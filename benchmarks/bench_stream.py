@@ -31,7 +31,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from poseaug_stream.utils.atomic import atomic_write_json  # noqa: E402
+from poseaug_stream.utils.atomic import atomic_write_json, read_json_object  # noqa: E402
 from poseaug_stream.utils.machine import cpu_model  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results" / "stream.json"
@@ -135,12 +135,7 @@ def main() -> int:
                                   echo=lambda t: print(f"  [c] {t}", flush=True), name="c")
                 results["c_writer"] = {**summarize(rep), "load_avg_before": load, "load_avg_after": load_avg(),
                                        "frames_requested": n}
-    old = {}
-    if RESULTS.is_file():
-        try:
-            old = json.loads(RESULTS.read_text())
-        except ValueError:
-            old = {}
+    old = read_json_object(RESULTS)
     if "soak" in old:
         results["soak"] = old["soak"]
     atomic_write_json(RESULTS, results)

@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.bench_stream import RESULTS, load_avg, machine_info  # noqa: E402
-from poseaug_stream.utils.atomic import atomic_write_json  # noqa: E402
+from poseaug_stream.utils.atomic import atomic_write_json, read_json_object  # noqa: E402
 
 GOAL_GROWTH_MB = 20.0
 
@@ -140,12 +140,7 @@ def main() -> int:
                       "samples": [(round(t, 1), round(m, 1), f) for t, m, f in samples[:: max(1, len(samples) // 60)]]},
         "load_avg_before": load, "load_avg_after": load_avg(),
     }
-    old = {}
-    if RESULTS.is_file():
-        try:
-            old = json.loads(RESULTS.read_text())
-        except ValueError:
-            old = {}
+    old = read_json_object(RESULTS)
     old["soak"] = soak
     old.setdefault("machine", machine_info())
     atomic_write_json(RESULTS, old)

@@ -1,7 +1,8 @@
 """Atomic file writes: write a temp file in the target folder, fsync, then rename.
 
 A crash at any point leaves either the old file or the complete new one on disk, never a
-half-written file. Every writer in the package goes through here.
+half-written file. Every writer in the package goes through here; :func:`read_json_object`
+is the reader for the JSON files they keep updating (missing or unreadable -> start afresh).
 """
 
 from __future__ import annotations
@@ -54,6 +55,16 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 def atomic_write_json(path: str | Path, obj: Any, indent: int = 2) -> None:
     """Write ``obj`` as JSON to ``path`` atomically (keys sorted for stable diffs)."""
     atomic_write_text(path, json.dumps(obj, indent=indent, sort_keys=True) + "\n")
+
+
+def read_json_object(path: str | Path) -> dict[str, Any]:
+    """The JSON object in ``path``, or ``{}`` when the file is missing, unreadable or not an object
+    (for files that are only ever a cache of earlier results, never the sole copy of data)."""
+    try:
+        obj = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return obj if isinstance(obj, dict) else {}
 
 
 def atomic_savez(path: str | Path, compress: bool = True, **arrays: np.ndarray) -> None:

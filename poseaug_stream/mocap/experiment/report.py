@@ -13,7 +13,6 @@ per training frame and epoch, generation and physics CPU seconds per output fram
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -24,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from poseaug_stream.mocap.evaluate import METRIC_LABELS
-from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text
+from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text, read_json_object
 from poseaug_stream.utils.machine import cpu_model
 
 if TYPE_CHECKING:
@@ -382,7 +381,7 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                             "copies": r.get("copies") or r.get("sequences"), "metrics": metrics,
                             "fallback_frames": r.get("fallback_frames") if kind == "physics" else None})
     data_rec = units.get("data", {})
-    command = runner.command or _previous_command(runner.root / RESULTS_FILE)
+    command = runner.command or read_json_object(runner.root / RESULTS_FILE).get("command")  # a rewrite keeps it
     costs = stage_costs(units)
     costs["rates"] = measured_rates(units)
     return {
@@ -394,14 +393,6 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                    for k, r in units.items() if not k.startswith(("run/", "dip/"))},
         "failures": failures or [], "costs": costs, "dip": None if runner.dip is None else str(runner.dip),
     }
-
-
-def _previous_command(path: Path) -> str | None:
-    """The command an earlier ``results.json`` recorded (a rewritten report keeps it)."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8")).get("command")
-    except (OSError, ValueError, AttributeError):
-        return None
 
 
 def write_report(runner: "StudyRunner", started: str | None = None,

@@ -46,7 +46,7 @@ from poseaug_stream.mocap.experiment.arms import (
 )
 from poseaug_stream.mocap.experiment.config import ExperimentConfig
 from poseaug_stream.errors import InputError
-from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text
+from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text, read_json_object
 
 log = logging.getLogger(__name__)
 
@@ -186,11 +186,8 @@ def train_and_evaluate(job: RunJob) -> dict[str, Any]:
 
     t0, c0 = time.perf_counter(), time.process_time()
     done_file = job.run_dir / RESULT_FILE
-    if done_file.is_file() and (job.run_dir / MODEL_FILE).is_file():
-        try:
-            saved = json.loads(done_file.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            saved = {}
+    if (job.run_dir / MODEL_FILE).is_file():
+        saved = read_json_object(done_file)
         if saved.get("fingerprint") == job.fingerprint:
             return {**saved, "spent": {"wall_s": 0.0, "cpu_s": 0.0, "child_cpu_s": 0.0}}
     torch.set_num_threads(job.threads)
