@@ -125,20 +125,17 @@ def imu_fidelity(original: MotionSequence, copies: list[MotionSequence]) -> ImuF
     if not copies:
         raise ValueError("need at least one augmented copy")
     src = synthesize_imu(original)
-    t = src.acc_m_s2.shape[0]
-    mean_sq = {"src": 0.0, "copy": 0.0, "err": 0.0}
-    ori = 0.0
+    src_sq = (src.acc_m_s2 ** 2).sum(-1).mean(0)
+    copy_sq, err_sq, ori = 0.0, 0.0, 0.0
     for c in copies:
         imu = synthesize_imu(c)
         if imu.acc_m_s2.shape != src.acc_m_s2.shape:
             raise ValueError(f"copy {c.name}: IMU {imu.acc_m_s2.shape} does not match the original's {src.acc_m_s2.shape}")
-        mean_sq["src"] = mean_sq["src"] + (src.acc_m_s2 ** 2).sum(-1).mean(0)
-        mean_sq["copy"] = mean_sq["copy"] + (imu.acc_m_s2 ** 2).sum(-1).mean(0)
-        mean_sq["err"] = mean_sq["err"] + ((imu.acc_m_s2 - src.acc_m_s2) ** 2).sum(-1).mean(0)
+        copy_sq = copy_sq + (imu.acc_m_s2 ** 2).sum(-1).mean(0)
+        err_sq = err_sq + ((imu.acc_m_s2 - src.acc_m_s2) ** 2).sum(-1).mean(0)
         ori = ori + np.degrees(angle_between(src.ori, imu.ori)).mean(0)
     k = len(copies)
-    return ImuFidelity(np.sqrt(mean_sq["src"] / k), np.sqrt(mean_sq["copy"] / k), np.sqrt(mean_sq["err"] / k),
-                       ori / k, int(t))
+    return ImuFidelity(np.sqrt(src_sq), np.sqrt(copy_sq / k), np.sqrt(err_sq / k), ori / k, int(src.acc_m_s2.shape[0]))
 
 
 def jitter(joints_m: np.ndarray, fps: float) -> float:

@@ -42,12 +42,14 @@ class SerialSource(LinkSource):
 
     def _link_open(self) -> None:
         self._port = serial.serial_for_url(self.config.port, baudrate=self.config.baudrate, timeout=_POLL_TIMEOUT_S)
+        # URL ports (loop://, socket://, ...) have no descriptor to select() on: the source then
+        # polls with the read timeout. io.UnsupportedOperation is both an OSError and a ValueError.
+        fileno = getattr(self._port, "fileno", None)
         try:
-            self._fd = self._port.fileno()
-        except (AttributeError, NotImplementedError, OSError, ValueError, TypeError):
-            self._fd = None
-        if not isinstance(self._fd, int):
-            self._fd = None
+            fd = fileno() if fileno is not None else None
+        except (OSError, ValueError):
+            fd = None
+        self._fd = fd if isinstance(fd, int) else None
 
     def _link_close(self) -> None:
         port, self._port, self._fd = self._port, None, None
