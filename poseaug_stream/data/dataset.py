@@ -7,7 +7,12 @@ error) at one frame rate, writes ``sequences/<id>.npz`` atomically and keeps ``i
 
 ``{"format": "poseaug_stream.dataset", "schema_version": 1, "config": {...}, "splits": {...},
 "entries": [{"id", "source", "source_size", "source_mtime_ns", "status": "ok"|"skipped"|"failed",
-"reason", "file", "split", "frames", "fps", "duration_s", "name", "gender", "quality"}, ...]}``
+"reason", "file", "split", "frames", "fps", "duration_s", "name", "gender", "quality", "tags"}, ...],
+"selection": {"include", "exclude", "tags", "excluded": {rule: count}}}``
+
+A corpus config (:mod:`poseaug_stream.data.corpus`) selects files by include/exclude globs (the
+rule that keeps reserved evaluation clips out) and tags each entry from its file name (content,
+style, take), which :mod:`poseaug_stream.data.dataset_summary` turns into minutes per tag.
 
 Splits are by file: the ``ok`` ids are ordered by ``sha256(f"{seed}:{id}")`` and cut at the
 fractions (default 80/10/10), so they are exact in count, do not depend on the order files are
@@ -30,6 +35,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
+from poseaug_stream.data.corpus import SourceSelection
 from poseaug_stream.errors import InputError, PoseaugError
 from poseaug_stream.utils.atomic import atomic_write_json
 
@@ -93,15 +99,21 @@ class DatasetEntry:
     name: str | None = None
     gender: str | None = None
     quality: dict[str, Any] | None = None
+    tags: dict[str, str] | None = None
 
 
 @dataclass(frozen=True)
 class DatasetIndex:
-    """A built dataset: its folder, config and entries; ``files(split)`` for training code."""
+    """A built dataset: its folder, config and entries; ``files(split)`` for training code.
+
+    ``selection`` is the include/exclude rule the build applied and how many files each rule
+    kept out (``{"include": [...], "exclude": [...], "tags": ..., "excluded": {rule: count}}``).
+    """
 
     root: Path
     config: dict[str, Any]
     entries: tuple[DatasetEntry, ...] = field(default=())
+    selection: dict[str, Any] = field(default_factory=dict)
 
     def files(self, split: str | None = None) -> list[Path]:
         """Sequence files (``load_motion``-able) of ``split`` ("train", "val", "test"; None: all), sorted by id."""
@@ -128,16 +140,22 @@ def collect_sources(sources: Iterable[str | Path]) -> list[tuple[str, Path]]:
     fixed part of a glob, or the file name; without suffix, ``/`` -> ``__``. When two files would
     share an id (``a.bvh`` and ``a.npz``) both keep their suffix in it.
     """
-    found: dict[Path, str] = {}
+    return [(sid, path) for sid, path, _ in _collect(sources)]
+
+
+def _collect(sources: Iterable[str | Path]) -> list[tuple[str, Path, str]]:
+    """``(id, path, path relative to its source folder)`` of every motion file, sorted by id."""
+    found: dict[Path, tuple[str, str]] = {}  # resolved path -> (id base, path relative to its source)
     for src in sources:
         s = str(src)
         p = Path(s)
         if p.is_dir():
             for f in sorted(p.rglob("*")):
                 if f.is_file() and f.suffix.lower() in MOTION_SUFFIXES:
-                    found.setdefault(f.resolve(), str(Path(p.resolve().name) / f.relative_to(p)))
+                    rel = f.relative_to(p)
+                    found.setdefault(f.resolve(), (str(Path(p.resolve().name) / rel), rel.as_posix()))
         elif p.is_file():
-            found.setdefault(p.resolve(), p.name)
+            found.setdefault(p.resolve(), (p.name, p.name))
         elif globlib.has_magic(s):
             fixed = Path(s).parts[:_fixed_depth(s)]  # the folder part before the first wildcard
             base = Path(*fixed) if fixed else Path(".")
@@ -147,17 +165,17 @@ def collect_sources(sources: Iterable[str | Path]) -> list[tuple[str, Path]]:
                 log.warning("%s matches no motion files (%s)", s, ", ".join(MOTION_SUFFIXES))
             for f in files:
                 rel = f.relative_to(base) if f.is_relative_to(base) else Path(f.name)
-                found.setdefault(f.resolve(), str(rel))
+                found.setdefault(f.resolve(), (str(rel), rel.as_posix()))
         else:
             raise InputError(s, None, "no such file or folder")
-    stems: dict[str, list[Path]] = {}
-    for path, rel in found.items():
-        stems.setdefault(_clean_id(str(Path(rel).with_suffix(""))), []).append(path)
+    stems: dict[str, list[tuple[Path, str]]] = {}
+    for path, (rel_id, rel) in found.items():
+        stems.setdefault(_clean_id(str(Path(rel_id).with_suffix(""))), []).append((path, rel))
     out = []
     for sid, paths in stems.items():
-        for path in paths:
+        for path, rel in paths:
             key = sid if len(paths) == 1 else f"{sid}_{path.suffix.lstrip('.').lower()}"
-            out.append((key, path))
+            out.append((key, path, rel))
     return sorted(out)
 
 
@@ -211,11 +229,15 @@ def assign_splits(ids: Sequence[str], seed: int, fractions: Sequence[float]) -> 
     return {i: ("train" if k < n_train else "val" if k < n_train + n_val else "test") for k, i in enumerate(order)}
 
 
-def _index_json(config: BuildConfig, entries: dict[str, dict[str, Any]]) -> dict[str, Any]:
+def _index_json(config: BuildConfig, entries: dict[str, dict[str, Any]],
+                selection: dict[str, Any] | None = None) -> dict[str, Any]:
     rows = [entries[k] for k in sorted(entries)]
     counts = {s: sum(1 for e in rows if e.get("split") == s) for s in SPLITS}
-    return {"format": FORMAT_NAME, "schema_version": SCHEMA_VERSION, "config": config.as_json(),
-            "splits": counts, "skipped": sum(1 for e in rows if e["status"] != "ok"), "entries": rows}
+    out = {"format": FORMAT_NAME, "schema_version": SCHEMA_VERSION, "config": config.as_json(),
+           "splits": counts, "skipped": sum(1 for e in rows if e["status"] != "ok"), "entries": rows}
+    if selection is not None:
+        out["selection"] = selection
+    return out
 
 
 def _read_index(path: Path) -> dict[str, Any] | None:
@@ -245,35 +267,47 @@ def _reusable(old: dict[str, Any] | None, source: Path, root: Path) -> bool:
 
 
 def build_dataset(sources: Sequence[str | Path], out_dir: str | Path, config: BuildConfig | None = None,
-                  workers: int = 1, progress: bool = True) -> DatasetIndex:
+                  workers: int = 1, progress: bool = True, selection: SourceSelection | None = None) -> DatasetIndex:
     """Build (or resume) a dataset in ``out_dir`` from ``sources``; returns its index.
 
     ``workers`` > 1 imports files in that many processes. Files already done with the same
     config are kept (see the module docstring); entries whose source is no longer among
     ``sources`` are dropped from the index (their sequence files are left in place).
+    ``selection`` (:class:`~poseaug_stream.data.corpus.SourceSelection`) keeps files out by rule
+    and tags entries from their names; a file it excludes is never imported, and a sequence an
+    earlier build made from it is deleted, so no later stage can pick it up by globbing.
     """
     config = config or BuildConfig()
+    selection = selection or SourceSelection()
     root = Path(out_dir)
     seq_dir = root / SEQUENCE_DIR
     seq_dir.mkdir(parents=True, exist_ok=True)
     for tmp in seq_dir.glob(".*.tmp*"):  # left by a write killed mid-way (atomic_path's temp files)
         tmp.unlink()
-    found = collect_sources(sources)
+    found, excluded = _select(_collect(sources), selection)
     old = _read_index(root / INDEX_NAME)
     same_config = old is not None and old.get("config") == config.as_json()
     if old is not None and not same_config:
         log.info("build config changed since the last build: importing every file again")
+    if old is not None:
+        _remove_excluded_outputs(root, old["entries"], {sid for sid, _, _ in excluded})
     previous = {e["id"]: e for e in old["entries"]} if same_config else {}
     entries: dict[str, dict[str, Any]] = {}
     todo = []
+    tags = {sid: selection.tags_of(path) for sid, path in found}
     cfg = {"fps": config.fps, "mapping": config.mapping, "unit": config.unit}
     for sid, path in found:
         prev = previous.get(sid)
         if prev is not None and prev["source"] == str(path) and _reusable(prev, path, root):
-            entries[sid] = prev
+            entries[sid] = {**prev, "tags": tags[sid]}
         else:
             todo.append((sid, str(path), str(seq_dir / f"{sid}.npz"), cfg))
-    log.info("%d motion files: %d to import, %d already built", len(found), len(todo), len(found) - len(todo))
+    counts: dict[str, int] = {}
+    for _, _, why in excluded:
+        counts[why] = counts.get(why, 0) + 1
+    chosen = {**selection.as_json(), "excluded": counts}
+    log.info("%d motion files: %d to import, %d already built, %d excluded by rule", len(found), len(todo),
+             len(found) - len(todo), len(excluded))
     last_flush = time.monotonic()
     try:
         for result in _run(todo, workers, progress):
@@ -281,16 +315,39 @@ def build_dataset(sources: Sequence[str | Path], out_dir: str | Path, config: Bu
                 result["file"] = f"{SEQUENCE_DIR}/{result['id']}.npz"
             else:
                 log.warning("skipped %s: %s", result["source"], result["reason"])
+            result["tags"] = tags[result["id"]]
             entries[result["id"]] = result
             if time.monotonic() - last_flush > _INDEX_FLUSH_S:
-                atomic_write_json(root / INDEX_NAME, _index_json(config, entries))
+                atomic_write_json(root / INDEX_NAME, _index_json(config, entries, chosen))
                 last_flush = time.monotonic()
     finally:
         splits = assign_splits([k for k, e in entries.items() if e["status"] == "ok"], config.seed, config.split)
         for k, e in entries.items():
             e["split"] = splits.get(k)
-        atomic_write_json(root / INDEX_NAME, _index_json(config, entries))
+        atomic_write_json(root / INDEX_NAME, _index_json(config, entries, chosen))
     return load_dataset(root)
+
+
+def _select(found: list[tuple[str, Path, str]], selection: SourceSelection
+            ) -> tuple[list[tuple[str, Path]], list[tuple[str, Path, str]]]:
+    """Split collected files into ``(id, path)`` taken and ``(id, path, reason)`` kept out by ``selection``."""
+    kept, excluded = [], []
+    for sid, path, rel in found:
+        why = selection.rejects(rel)
+        if why is None:
+            kept.append((sid, path))
+        else:
+            excluded.append((sid, path, why))
+    return kept, excluded
+
+
+def _remove_excluded_outputs(root: Path, old_entries: list[dict[str, Any]], excluded_ids: set[str]) -> None:
+    for e in old_entries:
+        if e["id"] in excluded_ids and e.get("file"):
+            out = root / e["file"]
+            if out.is_file():
+                out.unlink()
+                log.info("removed %s: its source is now excluded by rule", out)
 
 
 def _run(todo: list, workers: int, progress: bool):
@@ -326,4 +383,6 @@ def load_dataset(path: str | Path) -> DatasetIndex:
         entries = tuple(DatasetEntry(**{k: v for k, v in e.items() if k in names}) for e in data["entries"])
     except (KeyError, TypeError) as exc:
         raise InputError(index, "entries", f"malformed entry ({exc})") from exc
-    return DatasetIndex(index.parent, data.get("config", {}), entries)
+    selection = data.get("selection", {})
+    return DatasetIndex(index.parent, data.get("config", {}), entries,
+                        selection if isinstance(selection, dict) else {})
