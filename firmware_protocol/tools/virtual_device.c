@@ -152,17 +152,23 @@ static int64_t now_ns(void)
     return (int64_t)t.tv_sec * 1000000000 + t.tv_nsec;
 }
 
+/* Write everything unless a stop is requested. Waiting for room with poll() (not inside a
+ * blocking write) keeps SIGTERM/SIGINT effective while nobody reads the pty: the kernel buffer
+ * fills within a second at 200 Hz and a write() could otherwise block for ever. */
 static void write_all(int fd, const uint8_t *b, size_t n)
 {
-    while (n > 0) {
-        ssize_t w = write(fd, b, n);
+    while (n > 0 && !stop_requested) {
+        struct pollfd p = {fd, POLLOUT, 0};
+        ssize_t w;
+        int r = poll(&p, 1, 100);
+        if (r < 0 && errno != EINTR) {
+            perror("virtual_device: poll");
+            exit(3);
+        }
+        if (r <= 0) continue; /* timeout or signal: check stop_requested again */
+        w = write(fd, b, n);
         if (w < 0) {
-            if (errno == EINTR) continue;
-            if (errno == EAGAIN) {
-                struct pollfd p = {fd, POLLOUT, 0};
-                poll(&p, 1, 100);
-                continue;
-            }
+            if (errno == EINTR || errno == EAGAIN) continue;
             perror("virtual_device: write");
             exit(3);
         }
@@ -202,6 +208,23 @@ static void make_raw(int fd, long baud)
     tcsetattr(fd, TCSANOW, &t);
 }
 
+static const char USAGE[] =
+    "usage: virtual_device [-o PATH | --fd N | --pty] [--speed X] [--loops N] [--start-seq N]\n"
+    "                      [--status-every N] [--no-info] [--commands] [--baud B] RECORDING.pimu\n"
+    "\n"
+    "Play a recorded IMU file as the wearable would, through the C protocol library.\n"
+    "  -o PATH           write to PATH (a tty is put in raw mode); default stdout\n"
+    "  --fd N            write to an already open descriptor (e.g. a pty master)\n"
+    "  --pty             create a pseudo-terminal and print its slave path on stderr\n"
+    "  --speed X         playback speed (1 = recorded rate, 0 = as fast as possible)\n"
+    "  --loops N         play N times (0 = forever); seq and timestamps keep running\n"
+    "  --start-seq N     first sequence number (default 0)\n"
+    "  --status-every N  a status heartbeat after every N samples (0 = never)\n"
+    "  --no-info         do not send the device_info frame first\n"
+    "  --commands        start idle, stream after cmd_start, ack every host command\n"
+    "  --baud B          line speed when PATH is a real serial port\n"
+    "SIGTERM or SIGINT stops it (within 0.1 s, even while nobody reads).\n";
+
 static void parse_args(int argc, char **argv, options *o, const char **rec_path)
 {
     int i;
@@ -225,8 +248,7 @@ static void parse_args(int argc, char **argv, options *o, const char **rec_path)
         else if (strcmp(a, "--commands") == 0) o->commands = 1;
         else if (strcmp(a, "--baud") == 0) { NEED_VALUE(); o->baud = atol(v); }
         else if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
-            fprintf(stderr, "usage: virtual_device [-o PATH | --fd N | --pty] [--speed X] [--loops N] "
-                            "[--start-seq N] [--status-every N] [--no-info] [--commands] [--baud B] RECORDING\n");
+            fputs(USAGE, stdout);
             exit(0);
         }
         else if (a[0] == '-' && a[1] != '\0') die("unknown option (see --help)");
@@ -395,8 +417,15 @@ int main(int argc, char **argv)
     file = read_file(rec_path, &len);
     memset(&d, 0, sizeof d);
     parse_recording(file, len, &d.rec);
-    signal(SIGINT, on_signal);
-    signal(SIGTERM, on_signal);
+    {
+        /* No SA_RESTART: a signal interrupts poll/nanosleep/write so the loops see stop_requested. */
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_handler = on_signal;
+        sigemptyset(&sa.sa_mask);
+        sigaction(SIGINT, &sa, NULL);
+        sigaction(SIGTERM, &sa, NULL);
+    }
     signal(SIGPIPE, SIG_IGN);
     d.fd = open_output(&o);
     pa_tx_init(&d.tx);
@@ -451,7 +480,8 @@ int main(int argc, char **argv)
             }
         }
     }
-    if (isatty(d.fd)) tcdrain(d.fd);
+    /* after a stop nobody may be reading: tcdrain would wait for ever */
+    if (!stop_requested && isatty(d.fd)) tcdrain(d.fd);
     fprintf(stderr, "virtual_device: sent %llu samples\n", (unsigned long long)sent);
     free(file);
     return 0;

@@ -7,6 +7,7 @@ host opens the slave path, like /dev/ttyUSB0. Every byte and frame must arrive u
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import time
 import tty
@@ -130,3 +131,33 @@ def test_commands_and_acks_through_the_c_decoder(c_tools, pty_pair, recording):
         proc.terminate()
         proc.wait(timeout=5)
         port.close()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_stops_within_a_second_of_a_signal_while_nobody_reads(c_tools, recording, sig):
+    """--pty --loops 0 with no reader: the pty fills and write() blocks; a signal must still stop it."""
+    _, path = recording
+    proc = subprocess.Popen([str(c_tools["virtual_device"]), "--pty", "--loops", "0", "--speed", "1", str(path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        # 200 Hz x ~130-byte frames fill the pty's few kB within a fraction of a second
+        time.sleep(0.8)
+        assert proc.poll() is None, "the device stopped on its own"
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        code = proc.wait(timeout=3)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read()
+    assert code == 0 and elapsed < 1.0
+    assert "virtual_device: pty /dev/pts/" in err and "virtual_device: sent " in err
+
+
+def test_help_prints_the_usage_once_on_stdout(c_tools):
+    r = subprocess.run([str(c_tools["virtual_device"]), "--help"], capture_output=True, text=True, timeout=5)
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.startswith("usage: virtual_device ") and r.stdout.count("usage:") == 1
+    assert "--loops N" in r.stdout and "--pty" in r.stdout and "SIGTERM" in r.stdout
