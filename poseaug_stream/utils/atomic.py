@@ -3,6 +3,10 @@
 A crash at any point leaves either the old file or the complete new one on disk, never a
 half-written file. Every writer in the package goes through here; :func:`read_json_object`
 is the reader for the JSON files they keep updating (missing or unreadable -> start afresh).
+
+Files get the permissions of any newly created file (0666 less the umask: 0644 by default), not
+the 0600 of :func:`tempfile.mkstemp`, so a user's other tools can read what we wrote. A rewrite
+takes the writer's umask too, like any tool that writes a new file and renames it into place.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ import contextlib
 import io
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -28,9 +32,7 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     sfx = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{sfx}", dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    tmp_path = _create_temp(path.parent, f".{path.name}.", f".tmp{sfx}")
     try:
         yield tmp_path
         with open(tmp_path, "rb+") as fh:
@@ -39,6 +41,20 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _create_temp(folder: Path, prefix: str, suffix: str) -> Path:
+    """A new empty file ``folder/PREFIX<random>SUFFIX`` created with mode 0666, which the kernel
+    reduces by the umask (reading the umask in Python would mean setting it, racing other threads)."""
+    for _ in range(100):
+        candidate = folder / f"{prefix}{secrets.token_hex(4)}{suffix}"
+        try:
+            fd = os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY | getattr(os, "O_CLOEXEC", 0), 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return candidate
+    raise FileExistsError(f"no free temporary file name {prefix}*{suffix} in {folder}")
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
