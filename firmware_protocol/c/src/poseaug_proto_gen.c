@@ -28,7 +28,7 @@ int pa_pack_imu_sample(const pa_imu_sample_msg *m, uint8_t *out, size_t cap, siz
     size_t i, rec;
     uint8_t *q;
     if (m == NULL || out == NULL || out_len == NULL) return PA_ERR_ARG;
-    if (m->sensor_count > PA_MAX_SENSORS) return PA_ERR_ARG;
+    if (m->sensor_count < 1 || m->sensor_count > PA_MAX_SENSORS) return PA_ERR_ARG;
     rec = PA_IMU_SAMPLE_SENSORS_LEN + ((m->flags & PA_IMU_FLAG_HAS_GYRO) ? PA_IMU_SAMPLE_SENSORS_OPT_LEN : 0);
     n += rec * m->sensor_count;
     if (n > cap) return PA_ERR_NOSPACE;
@@ -59,7 +59,7 @@ int pa_unpack_imu_sample(const uint8_t *p, size_t len, pa_imu_sample_msg *m)
     if (len < n) return PA_ERR_MALFORMED;
     m->sensor_count = pa__get_u8(p + 0);
     m->flags = pa__get_u8(p + 1);
-    if (m->sensor_count > PA_MAX_SENSORS) return PA_ERR_MALFORMED;
+    if (m->sensor_count < 1 || m->sensor_count > PA_MAX_SENSORS) return PA_ERR_MALFORMED;
     rec = PA_IMU_SAMPLE_SENSORS_LEN + ((m->flags & PA_IMU_FLAG_HAS_GYRO) ? PA_IMU_SAMPLE_SENSORS_OPT_LEN : 0);
     n += rec * m->sensor_count;
     if (len < n) return PA_ERR_MALFORMED;
@@ -85,7 +85,9 @@ int pa_pack_device_info(const pa_device_info_msg *m, uint8_t *out, size_t cap, s
     size_t n = PA_DEVICE_INFO_FIXED_LEN;
     size_t k;
     if (m == NULL || out == NULL || out_len == NULL) return PA_ERR_ARG;
-    if (m->sensor_count > PA_MAX_SENSORS) return PA_ERR_ARG;
+    if (m->sensor_count < 1 || m->sensor_count > PA_MAX_SENSORS) return PA_ERR_ARG;
+    if (m->sample_rate_hz < 1 || m->sample_rate_hz > m->max_rate_hz) return PA_ERR_ARG;
+    if (m->max_rate_hz < 1 || m->max_rate_hz > 1000) return PA_ERR_ARG;
     n += (size_t)1 * m->sensor_count;
     if (n > cap) return PA_ERR_NOSPACE;
     pa__put_u8(out + 0, (uint8_t)m->fw_major);
@@ -119,7 +121,9 @@ int pa_unpack_device_info(const uint8_t *p, size_t len, pa_device_info_msg *m)
     m->flags = pa__get_u8(p + 9);
     m->gyro_range_dps = pa__get_u16(p + 10);
     m->device_id = pa__get_u32(p + 12);
-    if (m->sensor_count > PA_MAX_SENSORS) return PA_ERR_MALFORMED;
+    if (m->sensor_count < 1 || m->sensor_count > PA_MAX_SENSORS) return PA_ERR_MALFORMED;
+    if (m->sample_rate_hz < 1 || m->sample_rate_hz > m->max_rate_hz) return PA_ERR_MALFORMED;
+    if (m->max_rate_hz < 1 || m->max_rate_hz > 1000) return PA_ERR_MALFORMED;
     n += (size_t)1 * m->sensor_count;
     if (len < n) return PA_ERR_MALFORMED;
     for (k = 0; k < (size_t)m->sensor_count; k++) m->site_ids[k] = pa__get_u8(p + 16 + 1 * k);

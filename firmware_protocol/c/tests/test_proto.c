@@ -231,6 +231,15 @@ static void test_imu_sample(void)
     CHECK_EQ(pa_pack_imu_sample(&m, payload, sizeof payload, &n), PA_ERR_ARG);
     payload[0] = 9;
     CHECK_EQ(pa_unpack_imu_sample(payload, sizeof payload, &back), PA_ERR_MALFORMED);
+    /* the schema's range 1..max_sensors: a sample of no sensor is malformed, and is never packed */
+    m.sensor_count = 0;
+    CHECK_EQ(pa_pack_imu_sample(&m, payload, sizeof payload, &n), PA_ERR_ARG);
+    payload[0] = 0;
+    payload[1] = 0;
+    CHECK_EQ(pa_unpack_imu_sample(payload, 2, &back), PA_ERR_MALFORMED);
+    CHECK_EQ(pa_unpack_imu_sample(payload, sizeof payload, &back), PA_ERR_MALFORMED);
+    payload[0] = 1;
+    CHECK_EQ(pa_unpack_imu_sample(payload, 2 + 16, &back), PA_OK);
     fill_sample(&m, 6, PA_IMU_FLAG_HAS_GYRO);
     CHECK_EQ(pa_pack_imu_sample(&m, payload, 133, &n), PA_ERR_NOSPACE);
 }
@@ -262,6 +271,24 @@ static void test_other_messages(void)
     CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_OK);
     CHECK(memcmp(&di, &di2, sizeof di) == 0);
     CHECK_EQ(pa_unpack_device_info(p, 21, &di2), PA_ERR_MALFORMED);
+    /* out-of-range descriptions (schema ranges): rate 0, rate above max_rate_hz, max above 1000, no sensors */
+    p[4] = 0; p[5] = 0;                      /* sample_rate_hz 0 */
+    CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_ERR_MALFORMED);
+    p[4] = 0x91; p[5] = 0x01;                /* 401 > max_rate_hz 400 */
+    CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_ERR_MALFORMED);
+    p[4] = 0x90;                             /* 400 == max_rate_hz: fine */
+    CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_OK);
+    p[6] = 0xE9; p[7] = 0x03;                /* max_rate_hz 1001 */
+    CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_ERR_MALFORMED);
+    p[6] = 0x90; p[7] = 0x01;
+    p[3] = 0;                                /* sensor_count 0 */
+    CHECK_EQ(pa_unpack_device_info(p, n, &di2), PA_ERR_MALFORMED);
+    di2 = di;
+    di2.sample_rate_hz = 0;
+    CHECK_EQ(pa_pack_device_info(&di2, p, sizeof p, &n), PA_ERR_ARG);
+    di2 = di;
+    di2.sensor_count = 0;
+    CHECK_EQ(pa_pack_device_info(&di2, p, sizeof p, &n), PA_ERR_ARG);
     memset(&st, 0, sizeof st);
     st.battery_mv = 3987;
     st.battery_pct = 87;
