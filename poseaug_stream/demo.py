@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text
+from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text
+from poseaug_stream.utils.markdown import table_lines
 
 log = logging.getLogger(__name__)
 
@@ -66,12 +67,14 @@ def run_demo(out_dir: str | Path, kinds: list[str], seconds: float = 10.0, seed:
             "noise_rms_m_s2": float(np.sqrt(np.mean((noisy.acc_m_s2 - clean.acc_m_s2) ** 2))),
         })
     offline_s = time.perf_counter() - t0
+    # |acc|: the norm of the sensor-frame specific force (gravity included, so ~9.8 standing)
+    table = table_lines(
+        ["kind", "frames", "path (m)", "root rise (m)", "mean |acc| pelvis (m/s²)", "max |acc| left forearm (m/s²)"],
+        [[r["kind"], r["frames"], f"{r['path_length_m']:.2f}", f"{r['root_rise_m']:.2f}",
+          f"{r['acc_norm_mean_m_s2']['pelvis']:.2f}", f"{r['acc_norm_max_m_s2']['left_forearm']:.2f}"] for r in rows])
     lines = ["# poseaug demo", "", f"{len(rows)} generated motions, {seconds:g} s each, in {offline_s:.1f} s", "",
-             "| kind | frames | path (m) | root rise (m) | mean |acc| pelvis (m/s^2) | max |acc| left forearm (m/s^2) |",
-             "|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['kind']} | {r['frames']} | {r['path_length_m']:.2f} | {r['root_rise_m']:.2f} | "
-                     f"{r['acc_norm_mean_m_s2']['pelvis']:.2f} | {r['acc_norm_max_m_s2']['left_forearm']:.2f} |")
+             "Acceleration: the norm of the sensor-frame specific force of the noisy virtual IMUs "
+             "(gravity included: 9.81 m/s² standing still).", "", *table]
     summary = {"motions": rows, "offline_s": offline_s, "out_dir": str(out)}
     if live and motions:
         report = run_live(out, motions, seed=seed, speed=speed, model=model, echo=echo, realtime=realtime)
@@ -112,12 +115,27 @@ def run_live(out: Path, motions: list, seed: int = 0, speed: float = 1.0, model=
     return public(report)
 
 
-def _plot_live(path: Path, report: dict, collect, session) -> None:
-    """Pose error over time (live and offline), the latency histogram and the counters."""
-    import matplotlib
+# The SIP error as DIP-IMU and TransPose define it, said on the plot where the number is shown.
+SIP_MEANING = ("SIP error: mean global rotation error of the upper arms and thighs (SMPL shoulders and hips), "
+               "the joints no sensor is on")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def _plot_live(path: Path, report: dict, collect, session) -> None:
+    """Write :func:`live_figure` to ``path`` (PNG) atomically."""
+    fig = live_figure(report, collect, session)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+
+
+def live_figure(report: dict, collect, session):
+    """Pose error over time (live and offline) with the session's segments named above it, the
+    latency histogram and the counters. ``collect`` holds per output the session frame
+    ``index``, the pose ``local`` (24, 3, 3) and ``latency_s``; ``session`` the ``imu.fps``,
+    ``truth_local`` (T, 24, 3, 3) and ``segments`` (name, start, stop frames). Returns a
+    matplotlib Figure on an Agg canvas (no pyplot state)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import blended_transform_factory
 
     from poseaug_stream.body.kinematics import local_to_global
     from poseaug_stream.mocap.evaluate import rotation_angle_between
@@ -132,22 +150,28 @@ def _plot_live(path: Path, report: dict, collect, session) -> None:
     def sip_err(local):
         return np.degrees(rotation_angle_between(local_to_global(local)[:, sip], truth[:, sip])).mean(-1)
 
-    fig, ax = plt.subplots(3, 1, figsize=(10, 9), gridspec_kw={"height_ratios": [3, 2, 1.3]})
+    fig = Figure(figsize=(10, 8.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(3, 1, gridspec_kw={"height_ratios": [3, 2, 0.55]})
     ax[0].plot(idx[ok] / fps, sip_err(np.stack(collect.local).astype(np.float64)[ok]), lw=0.8, label="live")
     offline = report.get("pose", {}).get("_offline")
     if offline is not None:
         ax[0].plot(idx[ok] / fps, sip_err(offline[idx[ok]]), lw=0.8, ls="--", label="offline, true calibration")
-    top = ax[0].get_ylim()[1]
-    for name, a, b in session.segments:
+    # Segment names sit in a band above the plot (x in seconds, y in axes units), so neither the
+    # curves nor the legend inside the plot can cover them.
+    above = blended_transform_factory(ax[0].transData, ax[0].transAxes)
+    for k, (name, a, b) in enumerate(session.segments):
         ax[0].axvspan(a / fps, b / fps, alpha=0.05 if name in ("align", "tpose") else 0.0, color="k")
-        ax[0].text((a + b) / 2 / fps, top * 0.95, name, ha="center", va="top", fontsize=8)
+        if k:
+            ax[0].axvline(a / fps, color="0.6", lw=0.6)
+        ax[0].text((a + b) / 2 / fps, 1.01, name, ha="center", va="bottom", fontsize=8, transform=above)
     ax[0].set_xlabel("device time (s)")
     ax[0].set_ylabel("SIP error (deg)")
     mean = report.get("pose", {}).get("mean", {})
     live_sip, off_sip = mean.get("live_sip_deg", float("nan")), mean.get("offline_sip_deg", float("nan"))
-    ax[0].set_title(f"pose error vs ground truth (hips and shoulders), {report['estimator']}: "
-                    f"live {live_sip:.1f} deg, offline {off_sip:.1f} deg")
-    ax[0].legend(loc="upper right")
+    ax[0].set_title(f"pose error vs ground truth, {report['estimator']}: mean SIP error live {live_sip:.1f} deg, "
+                    f"offline {off_sip:.1f} deg\n{SIP_MEANING}", fontsize=9, pad=16)
+    ax[0].legend(loc="upper right", fontsize=8)
     lat_ms = np.array(collect.latency_s) * 1e3
     s = report["stream"]
     if lat_ms.size:
@@ -157,7 +181,7 @@ def _plot_live(path: Path, report: dict, collect, session) -> None:
             v = s.get(f"latency_p{p}_ms")
             if v:
                 ax[1].axvline(v, color="k", ls=style, lw=0.8, label=f"p{p} {v:.2f} ms")
-        ax[1].legend()
+        ax[1].legend(fontsize=8)
     ax[1].set_xlabel("latency, byte arrival to pose out (ms)")
     ax[1].set_ylabel("frames")
     ax[2].axis("off")
@@ -167,10 +191,8 @@ def _plot_live(path: Path, report: dict, collect, session) -> None:
             f"{acc['received']}, dropped {acc['dropped']} (exact: {acc['exact']}); CRC errors {s['crc_errors']}, "
             f"reconnects {s['reconnects']}",
             "mounting error (deg): " + ", ".join(f"{k} {v:.2f}" for k, v in cal.get("mounting_error_deg", {}).items())]
-    ax[2].text(0.0, 0.9, "\n".join(text), va="top", family="monospace", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    ax[2].text(0.0, 1.0, "\n".join(text), va="top", family="monospace", fontsize=8, transform=ax[2].transAxes)
+    return fig
 
 
 def live_lines(report: dict) -> list[str]:
