@@ -3,11 +3,13 @@
 Both run the same loop on the same motion in the same process, one after the other, with
 single-threaded BLAS (:mod:`.blas`). Reported: frames per second by wall clock and by this
 process's CPU time (the second is steadier on a shared machine), the ratio, and how far the two
-results are apart.
+results are apart. The goal verdict carries the machine's load (a goal is judged on a quiet
+machine; under load it says so, and is logged as a warning).
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import platform
 import time
@@ -16,7 +18,9 @@ import numpy as np
 
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.data.motion import MotionSequence
-from poseaug_stream.utils.machine import cpu_model
+from poseaug_stream.utils.machine import LoadRecord, cpu_model, cpu_share, judge_goal, usable_cores
+
+log = logging.getLogger(__name__)
 
 GOAL_FPS = 600.0   # whole stage, one core: 10x real time at 60 Hz
 
@@ -142,8 +146,7 @@ def machine_info() -> dict:
         ray_version = ray.__version__
     except ImportError:
         ray_version = None
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return {"cpu_model": cpu, "cores": os.cpu_count(), "usable_cores": usable, "platform": platform.platform(),
+    return {"cpu_model": cpu, "cores": os.cpu_count(), "usable_cores": usable_cores(), "platform": platform.platform(),
             "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__, "pinocchio": pinocchio.__version__,
             "proxsuite": proxsuite.__version__, "ray": ray_version,
@@ -169,11 +172,18 @@ def run_benchmark(seconds: float = 10.0, seed: int = 0, repeats: int = 1, config
     f_ours = results["ours"].motion.extras["reaction_forces_n"]
     f_ref = results["reference"].motion.extras["reaction_forces_n"]
     ours_fps, ref_fps = n / best["ours"][0], n / best["reference"][0]
+    ours_cpu_fps = n / best["ours"][1]
+    load = LoadRecord(load_before[0] if load_before else None, usable_cores(), cpu_share(best["ours"][1], best["ours"][0]))
+    goal = judge_goal({"frames_per_s_per_core_min": GOAL_FPS, "met": bool(ours_fps >= GOAL_FPS),
+                       # CPU time is steadier under load: whether the code itself is fast enough.
+                       "met_by_cpu_time": bool(ours_cpu_fps >= GOAL_FPS)}, load)
+    if goal["machine_quiet"] is False:
+        log.warning("%s", goal["note"])
     return {
         "benchmark": "physics",
-        "goal": {"frames_per_s_per_core_min": GOAL_FPS, "met": bool(ours_fps >= GOAL_FPS)},
+        "goal": goal,
         "ours_fps": ours_fps, "reference_fps": ref_fps, "ratio": ours_fps / ref_fps,
-        "ours_cpu_fps": n / best["ours"][1], "reference_cpu_fps": n / best["reference"][1],
+        "ours_cpu_fps": ours_cpu_fps, "reference_cpu_fps": n / best["reference"][1],
         "cpu_ratio": best["reference"][1] / best["ours"][1],
         "frames": n, "motion": motion.name, "repeats": repeats,
         "ours_mean_iterations": results["ours"].mean_iterations,
