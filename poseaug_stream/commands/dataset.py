@@ -1,4 +1,4 @@
-"""``poseaug dataset build|info``: training sets from folders of BVH, AMASS and DIP files."""
+"""``poseaug dataset build|merge|info``: training sets from folders of BVH, AMASS and DIP files."""
 
 from __future__ import annotations
 
@@ -42,6 +42,15 @@ def register(groups) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_build)
 
+    p = g.add_parser("merge", help="one dataset over the splits of others, each keeping its own split",
+                     description="Write DATASET_DIR/index.json over the sequences of other datasets (nothing is "
+                     "copied): every part keeps its own train/val/test split, so a test split never leaks into "
+                     "training. PART is a dataset folder, optionally with the splits to take: DIR:train,val.")
+    p.add_argument("parts", nargs="+", metavar="PART", help="dataset folder, or DIR:SPLIT[,SPLIT] (e.g. data/bandai:train,val)")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="DATASET_DIR", help="merged dataset folder to write")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON instead of text")
+    p.set_defaults(func=_merge)
+
     p = g.add_parser("info", help="files, durations, minutes per tag and skipped files of a dataset",
                      description="Summarise a dataset built by 'poseaug dataset build': files and minutes per "
                      "split and per name tag (content, style, ...), the exclusion rule and the bad files.")
@@ -84,6 +93,19 @@ def _build(args: argparse.Namespace) -> int:
     atomic_write_json(index.root / SUMMARY_JSON, info)
     if index.ok:
         plot_dataset_summary(info, index.root / SUMMARY_PNG)
+    _print(info, args.json)
+    return 0
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from poseaug_stream.data.dataset_merge import merge_datasets, parse_part
+    from poseaug_stream.data.dataset_summary import dataset_summary, plot_dataset_summary
+    from poseaug_stream.utils.atomic import atomic_write_json
+
+    index = merge_datasets([parse_part(spec) for spec in args.parts], args.output)
+    info = dataset_summary(index)
+    atomic_write_json(index.root / SUMMARY_JSON, info)
+    plot_dataset_summary(info, index.root / SUMMARY_PNG)
     _print(info, args.json)
     return 0
 

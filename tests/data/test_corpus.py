@@ -128,3 +128,30 @@ def test_cli_build_with_config_writes_summary_and_resumes(tmp_path, ds2_like, ca
     assert main(["dataset", "info", str(out)]) == 0
     text = capsys.readouterr().out
     assert "excluded by exclude 'dataset-2_*_00[1-5].bvh': 4 files" in text and "content: run" in text
+
+
+def test_merge_keeps_each_parts_split_and_copies_nothing(tmp_path, ds2_like, capsys):
+    from poseaug_stream.data.dataset_merge import merge_datasets, parse_part
+    from poseaug_stream.data.generated_set import generate_dataset
+
+    a = build_dataset([ds2_like], tmp_path / "a", progress=False)
+    b = generate_dataset(tmp_path / "b", minutes=1.0, seed=0, progress=False)
+    merged = merge_datasets([(tmp_path / "a", ("train", "val", "test")), parse_part(f"{tmp_path / 'b'}:train")],
+                            tmp_path / "m")
+    # every part's split is kept: a's test clips stay test, b contributes its train clips only
+    want = {f"a__{e.id}": e.split for e in a.ok} | {f"b__{e.id}": "train" for e in b.ok if e.split == "train"}
+    assert {e.id: e.split for e in merged.ok} == want
+    assert len(merged.files("train")) == sum(1 for s in want.values() if s == "train")
+    assert all(p.is_file() for p in merged.files()) and not (tmp_path / "m" / "sequences").exists()
+    assert {e.tags["part"] for e in merged.ok} == {"a", "b"}
+    assert merged.duration_s("test") == pytest.approx(a.duration_s("test"))
+    with pytest.raises(InputError, match="unknown split 'tst'"):
+        parse_part(f"{tmp_path / 'b'}:tst")
+    train_only = merge_datasets([(b.root, ("train",))], tmp_path / "train_only").root
+    with pytest.raises(InputError, match="has no sequences in val"):
+        merge_datasets([(train_only, ("val",))], tmp_path / "m2")
+    assert main(["dataset", "merge", str(tmp_path / "a"), f"{tmp_path / 'b'}:train,val", "-o", str(tmp_path / "m3"),
+                 "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert set(info["by_tag"]["part"]) == {"a", "b"}
+
