@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from poseaug_stream.commands import argtypes
+
 log = logging.getLogger(__name__)
 
 
@@ -57,19 +59,25 @@ def register(groups) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_train)
 
-    p = g.add_parser("eval", help="metrics on the DIP-IMU test split or a dataset split with synthetic IMU")
+    p = g.add_parser("eval", help="metrics on the DIP-IMU test split or a dataset split with synthetic IMU",
+                     description="Score a TransPose model on the DIP-IMU test split (real sensors) or on a split of "
+                     "DATASET_DIR with synthetic IMU. With --data the synthetic IMU gets the noise the model was "
+                     "trained with (read from the model file), so the scores are for the inputs it was made for; "
+                     "--imu-noise none|realistic chooses another. The summary and the JSON name the noise used.")
     p.add_argument("--ckpt", required=True, type=Path, help="RUN_DIR/model.pt")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--dip", type=Path, metavar="DIP_DIR", help="DIP-IMU folder (subjects s_09, s_10 are the test split)")
     src.add_argument("--data", type=Path, metavar="DATASET_DIR", help="dataset folder (synthetic IMU)")
     p.add_argument("--split", choices=("train", "val", "test"), default="test", help="with --data (default test)")
-    p.add_argument("--imu-noise", choices=("none", "realistic"), default="none", help="with --data (default none)")
-    p.add_argument("--seed", type=int, default=0, help="noise seed with --data")
+    p.add_argument("--imu-noise", choices=("training", "none", "realistic"), default="training",
+                   help="sensor noise on the synthetic IMU with --data (default: the noise the model was trained "
+                   "with, from its metadata; none when the file does not record it)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed with --data (default 0)")
     p.add_argument("--smpl", type=Path, default=None, help="a real SMPL model file: enables the mesh error")
     p.add_argument("--json", action="store_true", help="print JSON (metrics, per-sequence rows)")
     p.add_argument("-o", "--output", type=Path, default=None, help="also write the JSON here")
-    p.add_argument("--threads", type=_positive_int, default=2)
-    p.add_argument("--progress", action="store_true")
+    p.add_argument("--threads", type=_positive_int, default=2, help="torch threads (default 2)")
+    p.add_argument("--progress", action="store_true", help="show a progress bar over the sequences")
     p.set_defaults(func=_eval)
 
     p = g.add_parser("export-onnx", help="export the online model as a per-frame ONNX graph (state as inputs/outputs)")
@@ -84,10 +92,13 @@ def register(groups) -> None:
     p = bench.add_parser("onnx", help="per-frame latency of the ONNX streaming model vs torch (one thread)")
     p.add_argument("--model", required=True, type=Path, help="model.onnx from 'poseaug transpose export-onnx'")
     p.add_argument("--ckpt", type=Path, default=None, help="its model.pt (torch side and a parity check; default untrained)")
-    p.add_argument("--frames", type=_positive_int, default=3000)
-    p.add_argument("--warmup", type=int, default=200)
-    p.add_argument("--threads", type=_positive_int, default=1)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--frames", type=argtypes.positive_int, default=3000,
+                   help="frames timed per runtime (default 3000)")
+    p.add_argument("--warmup", type=argtypes.non_negative_int, default=200,
+                   help="frames run before timing starts, not counted (default 200)")
+    p.add_argument("--threads", type=argtypes.positive_int, default=1,
+                   help="intra-op threads of onnxruntime and torch (default 1, as the live loop uses)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("-o", "--output", type=Path, default=None, help="also write the JSON here")
     p.set_defaults(func=_bench)
 
@@ -154,7 +165,9 @@ def _eval(args: argparse.Namespace) -> int:
     if args.dip is not None:
         report = evaluate_dip(net, args.dip, smpl=smpl, progress=args.progress)
     else:
-        report = evaluate_dataset(net, args.data, args.split, args.imu_noise, args.seed, smpl=smpl, progress=args.progress)
+        noise, why = _eval_noise(args.imu_noise, extra, args.ckpt)
+        report = evaluate_dataset(net, args.data, args.split, noise, args.seed, smpl=smpl, progress=args.progress,
+                                  imu_noise_from=why)
     data = {**report.as_json(), "ckpt": str(args.ckpt), "variant": net.config.variant}
     if args.output is not None:
         atomic_write_json(args.output, data)
@@ -163,6 +176,24 @@ def _eval(args: argparse.Namespace) -> int:
     else:
         print(format_table(report))
     return 0
+
+
+def _eval_noise(choice: str, extra: dict, ckpt: Path) -> tuple[str, str]:
+    """The noise preset ``transpose eval --data`` scores with, and why (for the summary)."""
+    from poseaug_stream.errors import InputError
+    from poseaug_stream.mocap.evaluate import training_imu_noise
+
+    if choice != "training":
+        return choice, "as given (--imu-noise)"
+    try:
+        trained = training_imu_noise(extra, ckpt)
+    except InputError as exc:
+        raise InputError(exc.source, exc.field, f"{exc.reason}; choose the noise with --imu-noise none|realistic") from None
+    if trained is None:
+        log.warning("%s: the model's metadata has no training noise setting; scoring without IMU noise "
+                    "(--imu-noise realistic to add it)", ckpt)
+        return "none", "default: the model's metadata has no training noise setting"
+    return trained, "the model's training setting"
 
 
 def _export(args: argparse.Namespace) -> int:

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from poseaug_stream.errors import InputError
 from poseaug_stream.utils.machine import cpu_model
 
 
@@ -45,8 +47,11 @@ def bench_streaming(model_path: str | Path, *, ckpt: str | Path | None = None, f
     from poseaug_stream.mocap.model import TransPoseNet, initial_state, load_model, step
     from poseaug_stream.mocap.onnx_export import OnnxPoseStreamer, check_parity, float16_rounded, plausible_imu
 
-    if frames < 1 or warmup < 0:
-        raise ValueError(f"frames must be >= 1 and warmup >= 0, got {frames}, {warmup}")
+    for name, value, low in (("frames", frames, 1), ("warmup", warmup, 0), ("threads", threads, 1)):
+        if int(value) != value or value < low:
+            raise InputError(None, name, f"must be an integer >= {low}, got {value}")
+    if not Path(model_path).is_file():
+        raise InputError(model_path, None, "no such ONNX model file")
     streamer = OnnxPoseStreamer(model_path, threads=threads)
     if ckpt is not None:
         net, _ = load_model(ckpt)

@@ -13,25 +13,39 @@ from poseaug_stream.errors import InputError
 
 log = logging.getLogger(__name__)
 DEFAULT_LINK = "/tmp/poseaug-tty"
+MAX_RATE_HZ = 1000  # the mock and the C virtual_device refuse more (device.MAX_RATE_HZ)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from poseaug_stream.commands.argtypes import non_negative, non_negative_int, number, positive, probability
+
     p.add_argument("--replay", required=True, type=Path,
                    help="IMU file to play: ImuSequence .npz, stream recording .npz, .pimu, or raw capture")
     p.add_argument("--link", default=DEFAULT_LINK, help=f"symlink to the pty to create (default {DEFAULT_LINK})")
-    p.add_argument("--rate", type=float, default=None, help="frames per second (default: the file's rate)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
-    p.add_argument("--loops", type=int, default=1, help="play the file N times (0 = forever)")
-    p.add_argument("--seconds", type=float, default=None, help="stop after this much device time")
-    p.add_argument("--drop", type=float, default=0.0, help="probability of dropping each IMU frame")
-    p.add_argument("--corrupt", type=float, default=0.0, help="probability of corrupting each byte of an IMU frame")
-    p.add_argument("--jitter-ms", type=float, default=0.0, help="write each frame up to this much late")
-    p.add_argument("--disconnect-at", type=float, action="append", default=[], metavar="S",
+    p.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, lo_open=True, name="rate"), default=None, metavar="HZ",
+                   help=f"frames per second of device time, up to {MAX_RATE_HZ} (default: the file's rate)")
+    p.add_argument("--speed", type=positive, default=1.0, help="playback speed factor (1 = real time, 10 = 10x)")
+    p.add_argument("--loops", type=non_negative_int, default=1, help="play the file N times (0 = forever)")
+    p.add_argument("--seconds", type=positive, default=None, metavar="S",
+                   help="stop after S seconds of device time")
+    p.add_argument("--drop", type=probability, default=0.0, metavar="P",
+                   help="probability of dropping each IMU frame, in [0, 1)")
+    p.add_argument("--corrupt", type=probability, default=0.0, metavar="P",
+                   help="probability of corrupting each byte of an IMU frame, in [0, 1)")
+    p.add_argument("--jitter-ms", type=non_negative, default=0.0, metavar="MS",
+                   help="write each frame up to MS milliseconds late")
+    p.add_argument("--disconnect-at", type=non_negative, action="append", default=[], metavar="S",
                    help="unplug the device at S seconds of device time (repeatable)")
-    p.add_argument("--disconnect-for", type=float, default=1.0, help="seconds each unplug lasts (default 1)")
-    p.add_argument("--clock-drift-ppm", type=float, default=0.0, help="device clock rate error")
-    p.add_argument("--status-every", type=float, default=1.0, help="seconds between status frames (0 = none)")
-    p.add_argument("--start-seq", type=int, default=0)
+    p.add_argument("--disconnect-for", type=positive, default=1.0, metavar="S",
+                   help="seconds each unplug lasts (default 1)")
+    # beyond +-10 % the device would not pass for a crystal-clocked one: the host's drift estimate
+    # is meant for tens to hundreds of ppm
+    p.add_argument("--clock-drift-ppm", type=number(-1e5, 1e5, name="ppm"), default=0.0, metavar="PPM",
+                   help="device clock rate error in parts per million (within +-100000)")
+    p.add_argument("--status-every", type=non_negative, default=1.0, metavar="S",
+                   help="seconds of device time between status frames (0 = none)")
+    p.add_argument("--start-seq", type=number(0, 0xFFFF, integer=True, name="seq"), default=0, metavar="SEQ",
+                   help="sequence number of the first frame, 0..65535 (the wire's seq is 16-bit)")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
     p.add_argument("--stats-json", type=Path, default=None, help="write the device's counters here at the end")
     p.add_argument("--writer", choices=("python", "c"), default="python",
