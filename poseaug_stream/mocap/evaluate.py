@@ -24,7 +24,7 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
@@ -137,17 +137,52 @@ class EvalItem:
 
 @dataclass
 class EvalReport:
-    """Metrics (mean over sequences), the per-sequence rows and what was skipped."""
+    """Metrics (mean over sequences), the per-sequence rows, what was skipped, and the sensor
+    noise the scores were measured with (they depend on it as much as on the model)."""
 
     metrics: dict[str, float | None]
     per_sequence: list[dict[str, Any]]
     skipped: list[dict[str, str]] = field(default_factory=list)
     source: str = ""
+    imu_noise: str | None = None     # noise preset added to synthetic IMU; None: none added (real sensors)
+    imu_noise_seed: int | None = None
+    imu_noise_from: str = ""         # why this noise: "the model's training setting", "as given (--imu-noise)", ...
 
     def as_json(self) -> dict[str, Any]:
         frames = int(sum(r["frames"] for r in self.per_sequence))
         return {**self.metrics, "source": self.source, "sequences": len(self.per_sequence), "frames": frames,
-                "skipped": self.skipped, "per_sequence": self.per_sequence}
+                "imu_noise": self.imu_noise, "imu_noise_seed": self.imu_noise_seed,
+                "imu_noise_from": self.imu_noise_from, "skipped": self.skipped, "per_sequence": self.per_sequence}
+
+    def noise_line(self) -> str | None:
+        """One line saying which IMU noise the scores are for, or None when nothing was recorded."""
+        why = f", {self.imu_noise_from}" if self.imu_noise_from else ""
+        if self.imu_noise is None:
+            return f"IMU noise: none added{why}" if self.imu_noise_from else None
+        seed = f" (seed {self.imu_noise_seed})" if self.imu_noise != "none" and self.imu_noise_seed is not None else ""
+        return f"IMU noise: {self.imu_noise}{seed}{why}"
+
+
+def training_imu_noise(extra: Mapping[str, Any], source: str | Path) -> str | None:
+    """The IMU noise preset a model was trained with, from the ``train_config`` in its metadata
+    (what :func:`~poseaug_stream.mocap.train.train` saves); None when the metadata has none. The
+    metadata is the file's untrusted text: a value that is not a known preset is an InputError."""
+    from poseaug_stream.errors import InputError
+    from poseaug_stream.imu.noise import NOISE_PRESETS
+
+    config = extra.get("train_config") if isinstance(extra, Mapping) else None
+    if config is None:
+        return None
+    if not isinstance(config, Mapping):
+        raise InputError(source, "train_config", f"must be an object, got {type(config).__name__}")
+    noise = config.get("imu_noise")
+    if noise is None:
+        return None
+    if not isinstance(noise, str):
+        raise InputError(source, "train_config.imu_noise", f"must be a string, got {type(noise).__name__}")
+    if noise not in NOISE_PRESETS:
+        raise InputError(source, "train_config.imu_noise", f"{noise[:40]!r} is not one of {NOISE_PRESETS}")
+    return noise
 
 
 def evaluate_items(net, items: Iterable[EvalItem], smpl: Any = None, progress: bool = False) -> EvalReport:
@@ -212,14 +247,18 @@ def evaluate_dip(net, dip_dir: str | Path, smpl: Any = None, progress: bool = Fa
     skipped: list[dict[str, str]] = []
     report = evaluate_items(net, dip_items(dip_dir, skipped), smpl, progress)
     report.skipped, report.source = skipped, f"dip:{dip_dir}"
+    report.imu_noise, report.imu_noise_from = None, "real sensors (DIP-IMU)"
     return report
 
 
 def evaluate_dataset(net, data_dir: str | Path, split: str = "test", imu_noise: str = "none", seed: int = 0,
-                     smpl: Any = None, progress: bool = False) -> EvalReport:
-    """Metrics on a dataset split with synthetic IMU (see :func:`dataset_items`)."""
+                     smpl: Any = None, progress: bool = False, imu_noise_from: str = "as given") -> EvalReport:
+    """Metrics on a dataset split with synthetic IMU (see :func:`dataset_items`); ``imu_noise_from``
+    says in the report why this noise was chosen."""
     report = evaluate_items(net, dataset_items(data_dir, split, imu_noise, seed), smpl, progress)
     report.source = f"dataset:{data_dir}:{split}:imu_noise={imu_noise}"
+    report.imu_noise, report.imu_noise_from = imu_noise, imu_noise_from
+    report.imu_noise_seed = None if imu_noise == "none" else seed
     return report
 
 
@@ -228,6 +267,8 @@ def format_table(report: EvalReport) -> str:
     lines = [f"{report.source}: {len(report.per_sequence)} sequences, "
              f"{sum(r['frames'] for r in report.per_sequence)} frames"
              + (f", {len(report.skipped)} skipped" if report.skipped else "")]
+    if report.noise_line():
+        lines.append(f"  {report.noise_line()}")
     width = max(len(v) for v in METRIC_LABELS.values())
     for k in METRIC_KEYS:
         v = report.metrics.get(k)
