@@ -9,10 +9,10 @@ from pathlib import Path
 def register(groups) -> None:
     p = groups.command("demo", "end-to-end demo: generated motion -> virtual IMUs -> mock device on a pty -> "
                                "live calibration, ONNX TransPose, latency and pose error")
-    p.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder")
-    p.add_argument("--seconds", type=float, default=10.0, help="seconds of motion per kind")
+    p.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")
+    p.add_argument("--seconds", type=float, default=10.0, help="seconds of motion per kind (default 10)")
     p.add_argument("--kinds", default="walk,stairs_up,jumping_jacks", help="comma-separated generated kinds")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the generated motion, IMU noise and sensor mounting (default 0)")
     p.add_argument("--speed", type=float, default=1.0, help="live replay speed (1 = real time)")
     p.add_argument("--model", default=None, help="ONNX model (default models/transpose_online.onnx)")
     p.add_argument("--no-live", action="store_true", help="skip the live part (offline motion and IMU only)")

@@ -34,8 +34,9 @@ def register(groups) -> None:
                      "(any dataset folder: generated, BVH, AMASS, augmented). Writes RUN_DIR/model.pt (best val "
                      "epoch), train_state.safetensors (for --resume), logs and learning_curve.png. Data-parallel: "
                      "torchrun --nproc-per-node N -m poseaug_stream.cli transpose train ...")
-    p.add_argument("--data", required=True, type=Path, metavar="DATASET_DIR")
-    p.add_argument("--out", required=True, type=Path, metavar="RUN_DIR")
+    p.add_argument("--data", required=True, type=Path, metavar="DATASET_DIR",
+                   help="dataset folder ('poseaug dataset build|generate'): its train and val splits are used")
+    p.add_argument("--out", required=True, type=Path, metavar="RUN_DIR", help="run folder to write (or --resume)")
     p.add_argument("--variant", choices=("online", "offline"), default=None, help="default online (zero look-ahead)")
     p.add_argument("--imu-noise", choices=("none", "realistic"), default=None,
                    help="sensor noise model on the synthetic IMU (default none)")
@@ -53,10 +54,10 @@ def register(groups) -> None:
     p.add_argument("--max-cpu-minutes", type=float, default=None,
                    help="stop after the epoch that reaches this CPU time (all threads of the process)")
     p.add_argument("--threads", type=_positive_int, default=None, help="torch threads per process (default 2)")
-    p.add_argument("--device", choices=("cpu", "cuda"), default=None)
+    p.add_argument("--device", choices=("cpu", "cuda"), default=None, help="torch device (default cpu)")
     p.add_argument("--cache-dir", type=Path, default=None, help="IMU/target cache (default RUN_DIR/cache)")
     p.add_argument("--no-cache", action="store_true", help="synthesise the IMU in memory only")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines per epoch only)")
     p.set_defaults(func=_train)
 
     p = g.add_parser("eval", help="metrics on the DIP-IMU test split or a dataset split with synthetic IMU",
@@ -84,8 +85,9 @@ def register(groups) -> None:
     p.add_argument("--ckpt", required=True, type=Path, help="RUN_DIR/model.pt of an online model")
     p.add_argument("-o", "--output", required=True, type=Path, help="model.onnx")
     p.add_argument("--float16", action="store_true", help="store weights as float16 (half the size; parity re-checked)")
-    p.add_argument("--parity-frames", type=_positive_int, default=300)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--parity-frames", type=_positive_int, default=300,
+                   help="frames of a plausible IMU stream on which onnxruntime and torch are compared (default 300)")
+    p.add_argument("--json", action="store_true", help="print the export report as JSON")
     p.set_defaults(func=_export)
 
     bench = groups.group("bench", "benchmarks")
@@ -104,11 +106,13 @@ def register(groups) -> None:
 
     ds = groups.group("dataset", "build and inspect training sets of motion sequences")
     p = ds.add_parser("generate", help="a dataset of generated motion of every kind (no third-party data)")
-    p.add_argument("-o", "--output", required=True, type=Path, metavar="DATASET_DIR")
-    p.add_argument("--minutes", type=float, required=True, help="total duration")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--split", type=float, nargs=3, default=(0.8, 0.1, 0.1), metavar=("TRAIN", "VAL", "TEST"))
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="DATASET_DIR",
+                   help="dataset folder to write (re-running with the same plan keeps the clips already there)")
+    p.add_argument("--minutes", type=float, required=True, help="total duration of the clips (minutes)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the clip plan and of every clip (default 0)")
+    p.add_argument("--split", type=float, nargs=3, default=(0.8, 0.1, 0.1), metavar=("TRAIN", "VAL", "TEST"),
+                   help="fractions of clips in the train, val and test splits (default 0.8 0.1 0.1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_generate)
 
 
