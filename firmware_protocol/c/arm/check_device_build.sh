@@ -2,29 +2,16 @@
 # Proves the device claim: cross-compile the library for Cortex-M4 (nRF52, and as the common
 # denominator of ESP32-class MCUs) and Cortex-M0+ (RP2040) with -ffreestanding -Os, link it into a
 # minimal firmware, fail if any heap or floating-point symbol is linked in, print the code size.
-# Usage: check_device_build.sh [OUT_DIR]. Installs gcc-arm-none-eabi with apt-get when missing.
+# Usage: check_device_build.sh [OUT_DIR]. Gets gcc-arm-none-eabi first (ensure_toolchain.sh: apt-get
+# install as root; as another user it stops with one line saying what to install).
 set -eu
 
 HERE=$(cd "$(dirname "$0")" && pwd)
 C_DIR=$(dirname "$HERE")
 OUT=${1:-$C_DIR/build/arm}
 CC=arm-none-eabi-gcc
+sh "$HERE/ensure_toolchain.sh"
 mkdir -p "$OUT"
-
-if ! command -v "$CC" >/dev/null 2>&1; then
-    if command -v apt-get >/dev/null 2>&1; then
-        SUDO=""
-        if [ "$(id -u)" -ne 0 ]; then SUDO="sudo -n"; fi
-        echo "check_device_build: $CC missing, installing gcc-arm-none-eabi with apt-get"
-        $SUDO apt-get update -qq
-        $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -o DPkg::Lock::Timeout=600 \
-            gcc-arm-none-eabi >/dev/null
-    else
-        echo "check_device_build: SKIPPED: $CC is not installed and apt-get is unavailable;"
-        echo "  install the Arm GNU toolchain (arm-none-eabi-gcc) to run the Cortex-M check."
-        exit 0
-    fi
-fi
 
 # -mfloat-abi=soft: any float or double arithmetic becomes a call to a libgcc helper
 # (__aeabi_fadd, __aeabi_d2iz, ...), which the symbol check below can see.
