@@ -110,14 +110,14 @@ def _import(args: argparse.Namespace) -> int:
     bvh_opts = {"mapping": args.mapping, "unit": args.unit, "height_m": _height(args.height), "floor": args.floor}
     if args.file.suffix.lower() == ".bvh":
         from poseaug_stream.data.bvh import import_bvh
+        from poseaug_stream.data.bvh.quality import describe_bone_errors
 
         result = import_bvh(args.file, fps=args.fps, **bvh_opts)
         motion = result.motion
         if args.report_json is not None:
             atomic_write_json(args.report_json, result.report)
         rep = result.report
-        summary = (f" (mapping {rep['mapping']}, bone-direction error mean {rep['mean_bone_dir_err_deg']:.2f} deg, "
-                   f"max {rep['max_bone_dir_err_deg']:.1f} deg)")
+        summary = f" (mapping {rep['mapping']}; {describe_bone_errors(rep)})"
     else:
         given = [f"--{k.replace('_m', '').replace('_', '-')}" for k, v in bvh_opts.items() if v is not None]
         if args.report_json is not None:

@@ -258,7 +258,75 @@ def test_report_of_an_import(tmp_path):
     assert rep["mean_bone_dir_err_deg"] < 0.5 and rep["max_bone_dir_err_deg"] < 3.0  # 30 -> 60 Hz interpolation only
     assert set(rep["per_joint"]) == set(JOINT_NAMES[1:])
     assert out.motion.extras["foot_contact"].shape == (119, 2)
+    # the rigs agree: no structural error, every bone as long as SMPL's, joints on the source's
+    assert rep["matched"].startswith("bone directions; bone lengths are SMPL's")
+    assert rep["max_structural_err_deg"] < 1e-4 and rep["max_tracking_err_deg"] < 3.0
+    assert rep["max_joint_offset_cm"] < 1.0
+    for entry in rep["per_joint"].values():
+        assert entry["length_ratio"] == pytest.approx(1.0, abs=1e-4) and entry["structural_deg"] < 1e-4
     json.dumps(rep)  # JSON-able
+
+
+def _spine_rig(tmp_path, spine_scale, frames: int = 40, seed: int = 9):
+    """A Mixamo-named rig with spine bones S1..S3 scaled by ``spine_scale`` and spine1/spine2
+    left to arc-length placement; its BVH path and mapping file."""
+    names = list(MIXAMO)
+    names[3], names[6], names[9] = "S1", "S2", "S3"
+    scale = np.ones(24)
+    scale[[3, 6, 9]] = spine_scale
+    path = tmp_path / "spine.bvh"
+    path.write_text(rig_bvh(smpl_motion(frames=frames, seed=seed), tuple(names), offsets_scale=scale))
+    mapping = tmp_path / "spine.json"
+    mapping.write_text(json.dumps({"joints": {JOINT_NAMES[j]: names[j] for j in range(24) if j not in (3, 6)}}))
+    return path, mapping
+
+
+def test_report_splits_rig_geometry_from_tracking(tmp_path):
+    """A rig with a long lower spine: the trunk leans elsewhere in the base pose, so the bones
+    leaving the pelvis keep a constant (structural) error, spine1 lands on the Hips -> S1 bone
+    (rigid with the pelvis: no tracking part), and every chain bone stays exact."""
+    path, mapping = _spine_rig(tmp_path, (2.0, 1.0, 0.5))
+    rep = import_bvh(path, fps=None, mapping=mapping).report
+    assert rep["joints"]["spine1"].startswith("Hips+")
+    for joint in ("left_hip", "right_hip", "spine1"):
+        e = rep["per_joint"][joint]
+        assert e["structural_deg"] > 2.0 and e["tracking_max_deg"] < 1e-6, joint
+        assert e["mean_deg"] == pytest.approx(e["structural_deg"], abs=1e-6)
+        assert e["max_deg"] == pytest.approx(e["structural_deg"], abs=1e-6)
+    assert rep["per_joint"]["left_hip"]["length_ratio"] == pytest.approx(1.0, abs=1e-6)
+    assert rep["max_structural_err_joint"] == "spine1"
+    assert rep["max_structural_err_deg"] == pytest.approx(max(e["structural_deg"] for e in rep["per_joint"].values()))
+    assert rep["max_tracking_err_deg"] < 1e-6
+    for joint in ("left_knee", "left_ankle", "left_foot", "right_knee", "left_elbow", "head"):
+        e = rep["per_joint"][joint]
+        assert e["max_deg"] < 1e-5 and e["structural_deg"] < 1e-5 and e["tracking_max_deg"] < 1e-5, joint
+    # SMPL keeps its own spine: the head is off by the source's longer trunk
+    assert rep["per_joint"]["head"]["offset_mean_cm"] > 3.0
+
+
+def test_tracking_error_is_what_the_source_bends_beyond_the_base_pose(tmp_path):
+    """With a short S1, spine1 lands on the S1 -> S2 bone and moves against the pelvis segment,
+    which the SMPL pelvis follows: a tracking error on top of the structural one, and per frame
+    |error - structural| <= tracking <= error + structural (angles on a sphere)."""
+    from poseaug_stream.data.bvh.quality import bone_errors_of
+
+    path, mapping = _spine_rig(tmp_path, (0.5, 1.0, 1.0))
+    out = import_bvh(path, fps=None, mapping=mapping)
+    res = out.retarget
+    assert res.mapping.labels[3].startswith("S1+")
+    rot, joints = res.motion.forward_kinematics()
+    e = bone_errors_of(rot, joints, res.source_points, res.base_rotations, res.base_points,
+                       res.motion.skeleton().offsets_m, res.measured)
+    k = res.measured
+    assert np.nanmax(e.tracking_deg[:, 3]) > 3.0 and e.structural_deg[3] > 1.0
+    assert np.ptp(e.direction_deg[:, 3]) > 1.0  # not a constant offset
+    assert np.all(e.direction_deg[:, k] <= e.structural_deg[k] + e.tracking_deg[:, k] + 1e-6)
+    assert np.all(np.abs(e.direction_deg[:, k] - e.structural_deg[k]) <= e.tracking_deg[:, k] + 1e-6)
+    chain = [j for j in range(4, 24) if k[j] and j not in (13, 14)]  # bones not leaving the pelvis or spine3
+    assert np.nanmax(e.direction_deg[:, chain]) < 1e-5 and np.nanmax(e.tracking_deg[:, chain]) < 1e-5
+    rep = out.report
+    assert rep["max_tracking_err_joint"] == "spine1"
+    assert rep["max_tracking_err_deg"] == pytest.approx(np.nanmax(e.tracking_deg[:, 3]), abs=1e-3)
 
 
 @pytest.mark.parametrize("names", [MIXAMO, UE4, SMPL_STYLE, tuple(f"mixamorig:{n}" for n in MIXAMO)])

@@ -15,7 +15,7 @@ import numpy as np
 
 from poseaug_stream.body.skeleton import JOINT_NAMES
 from poseaug_stream.data.bvh.mapping import MappingSpec
-from poseaug_stream.data.bvh.quality import bone_direction_error_deg, foot_contacts, foot_slip
+from poseaug_stream.data.bvh.quality import bone_error_report, bone_errors_of, foot_contacts, foot_slip
 from poseaug_stream.data.bvh.retarget import RetargetResult, retarget_bvh
 from poseaug_stream.data.motion import MotionSequence
 
@@ -65,16 +65,13 @@ def retarget_report(res: RetargetResult, motion: MotionSequence, source_points: 
     """The quality report of ``motion`` (the output, any rate) against ``source_points`` (T, 24, 3)
     at the same frames; ``joints_m`` (T, 24, 3) its FK, ``point_contacts`` (T, 2, 2) its heel/toe
     contacts. Angles in degrees over all measured bones and frames (``mean_bone_dir_err_deg``,
-    ``max_bone_dir_err_deg``) and per SMPL joint (bone parent -> joint, ``per_joint``); foot slip
+    ``max_bone_dir_err_deg``) and per SMPL joint (bone parent -> joint, ``per_joint``), split into
+    structural and tracking parts, with joint offsets (:func:`~.quality.bone_error_report`); foot slip
     in cm/s of the result and of the scaled source on the same stance frames; ``frames``/``fps``
     of the output and ``source_frames``/``source_fps``; the mapping, unit, scale and up axis."""
-    err = bone_direction_error_deg(joints_m, source_points, res.measured)
-    per_joint = {}
-    for k in np.flatnonzero(res.measured):
-        e = err[:, k]
-        per_joint[JOINT_NAMES[k]] = {"source": res.mapping.labels[k], "mean_deg": _r(np.nanmean(e)),
-                                     "max_deg": _r(np.nanmax(e))}
-    all_err = err[:, res.measured]
+    rotations, _ = motion.forward_kinematics()
+    errors = bone_errors_of(rotations, joints_m, source_points, res.base_rotations, res.base_points,
+                            motion.skeleton().offsets_m, res.measured)
     mapped = res.mapping.mapped
     return {
         "file": res.motion.source.split(":", 2)[-1],
@@ -83,9 +80,7 @@ def retarget_report(res: RetargetResult, motion: MotionSequence, source_points: 
         "joints_mapped": int(mapped.sum()),
         "joints_placed_by_arc_length": [JOINT_NAMES[k] for k in np.flatnonzero(res.mapping.placed)],
         "bones_measured": int(res.measured.sum()),
-        "mean_bone_dir_err_deg": _r(np.nanmean(all_err)) if all_err.size else float("nan"),
-        "max_bone_dir_err_deg": _r(np.nanmax(all_err)) if all_err.size else float("nan"),
-        "per_joint": per_joint,
+        **bone_error_report(errors, res.mapping.labels),
         "frames": motion.num_frames,
         "fps": motion.fps,
         "duration_s": _r(motion.duration_s),

@@ -74,6 +74,9 @@ class RetargetResult:
         up_axis: the source axis turned to +Y; base_pose: "rest", "mapping" or "frame N".
         source_joints: (T, J, 3) every source joint (End Sites included) in the same frame as
             ``source_points``; source_parents: (J,) their parents (for drawing the source).
+        base_rotations: (24, 3, 3) SMPL global rotations retargeted from the base pose, and
+            base_points: (24, 3) its mapped source points (scaled, Y up; directions only): the
+            rigs' geometric differences, see :func:`poseaug_stream.data.bvh.quality.structural_bone_error_deg`.
     """
 
     motion: MotionSequence
@@ -89,6 +92,8 @@ class RetargetResult:
     source_fps: float
     source_joints: np.ndarray
     source_parents: np.ndarray
+    base_rotations: np.ndarray
+    base_points: np.ndarray
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -243,6 +248,7 @@ def retarget_clip(clip: BvhClip, mapping: ResolvedMapping | MappingSpec | None =
     _check_handedness(clip, q)
 
     glob = _solve_rotations(clip, m, g_src, q, gb, pb, qb, skel)
+    base_glob = _solve_rotations(clip, m, gb[None], qb[None], gb, pb, qb, skel)[0]  # the base pose itself
     motion_trans, lift, contacts, _ = _root_translation(glob, q, scale, skel, fps, floor == "auto")
     measured = _measured(m, qb, leg_src)
     shift = np.array([0.0, lift, 0.0])
@@ -259,7 +265,7 @@ def retarget_clip(clip: BvhClip, mapping: ResolvedMapping | MappingSpec | None =
     parents = np.where(body & np.isin(clip.parents, np.flatnonzero(body)), clip.parents, -1)
     joints_src = np.where(body[None, :, None], p_src * scale + shift, np.nan)
     return RetargetResult(motion, source_points, measured, m, unit, UNITS_M[unit], scale,
-                          leg_src * UNITS_M[unit], up, base_label, fps, joints_src, parents)
+                          leg_src * UNITS_M[unit], up, base_label, fps, joints_src, parents, base_glob, qb * scale)
 
 
 def snap_fps(fps: float) -> float:
