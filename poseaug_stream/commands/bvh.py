@@ -45,14 +45,15 @@ def _plot(args: argparse.Namespace) -> int:
 
     if args.file.suffix.lower() == ".bvh":
         from poseaug_stream.data.bvh import import_bvh
+        from poseaug_stream.data.bvh.quality import describe_bone_errors
 
         result = import_bvh(args.file, fps=None, mapping=args.mapping, unit=args.unit)
         res, motion = result.retarget, result.motion
         frames = args.frames or choose_frames(motion.num_frames, args.count)
         rep = result.report
+        errors = describe_bone_errors(rep, sep="\n")
         title = (f"{motion.name} ({rep['mapping']}, {rep['source_fps']:g} fps): SMPL (left blue, right red) over "
-                 f"the source (grey; green rings = mapped points); bone-direction error mean "
-                 f"{rep['mean_bone_dir_err_deg']:.1f} deg")
+                 f"the source (grey; green rings = mapped points)\n{errors}")
         plot_motion(motion, args.output, frames, res.source_joints, res.source_parents, res.source_points, title=title)
     else:
         from poseaug_stream.data.importers import import_motion
