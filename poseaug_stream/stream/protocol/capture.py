@@ -20,10 +20,10 @@ from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol import framing
 from poseaug_stream.stream.protocol.decoder import DecoderStats, SequenceTracker
 from poseaug_stream.stream.protocol.messages import (ACC_LSB_PER_M_S2, GYRO_LSB_PER_RAD_S, IMU_DTYPES,
-                                                     IMU_FIXED_LEN, IMU_FLAG_HAS_GYRO, MAX_SENSORS,
-                                                     QUAT_LSB_PER_UNIT, STATUS_VALID, Frame, ImuSample, MsgType,
-                                                     UnknownFrame, parse_payload, quantize_imu, site_name,
-                                                     sites_to_ids)
+                                                     IMU_FIXED_LEN, IMU_FLAG_HAS_GYRO, IMU_MAX_SENSORS,
+                                                     IMU_MIN_SENSORS, QUAT_LSB_PER_UNIT, STATUS_VALID, Frame,
+                                                     ImuSample, MalformedFrame, MsgType, UnknownFrame,
+                                                     decode_payload, quantize_imu, site_name, sites_to_ids)
 
 log = logging.getLogger(__name__)
 _H = framing.HEADER_LEN
@@ -109,67 +109,120 @@ def _empty_capture(n_sensors: int = 0) -> ImuCapture:
                       quat_wxyz=np.zeros((0, n_sensors, 4)), acc_m_s2=np.zeros((0, n_sensors, 3)), gyro_rad_s=None)
 
 
-def _track_sequence(seq: np.ndarray, ts: np.ndarray, stats: DecoderStats) -> tuple[np.ndarray, np.ndarray]:
-    """Keep mask and unwrapped times for frames in arrival order (the SequenceTracker rules)."""
+#: Bytes scanned for delimiters at a time. Bounds the memory of delimiter-dense input: a block
+#: needs byte masks and int64 arrays of its runs (up to 8 bytes per 2 input bytes each), ~15 MB
+#: for 1 MiB whatever the file size.
+BLOCK_BYTES = 1 << 20
+#: Candidate frames (runs of a possible frame length) decoded together. The vectorised work is
+#: per frame length, so fewer, larger batches are faster; 65536 frames of <= 255 bytes keep a
+#: batch's row copies (COBS, CRC, records: ~5 per byte) near 80 MB at worst.
+BATCH_FRAMES = 1 << 16
+
+
+def _track_sequence(seq: np.ndarray, ts: np.ndarray, stats: DecoderStats,
+                    tracker: SequenceTracker) -> tuple[np.ndarray, np.ndarray]:
+    """Keep mask and unwrapped times for frames in arrival order (the SequenceTracker rules),
+    continuing from ``tracker``'s state and leaving it at the last frame."""
     n = len(seq)
+    keep = np.zeros(n, bool)
+    time = np.zeros(n, np.int64)
     if n == 0:
-        return np.zeros(0, bool), np.zeros(0, np.int64)
-    s = seq.astype(np.int64)
+        return keep, time
+    s_all, t_all = seq.astype(np.int64), ts.astype(np.int64)
+    i0 = 0
+    if tracker.last_seq is None:  # the first frame of the stream is in order by definition
+        time[0] = tracker.step(int(s_all[0]), int(t_all[0]), stats)
+        keep[0] = True
+        i0 = 1
+    s = np.concatenate([[tracker.last_seq], s_all[i0:]])
+    t = np.concatenate([[tracker.last_ts], t_all[i0:]])
     d = (s[1:] - s[:-1] - 1) & 0xFFFF
     if (d < 0x8000).all():
         # Common case: no duplicate and no late frame, so "last" is always the previous frame.
         stats.seq_gaps += int((d > 0).sum())
         stats.dropped_frames += int(d.sum())
         stats.seq_wraps += int((s[1:] < s[:-1]).sum())
-        t = ts.astype(np.int64)
         dt = ((t[1:] - t[:-1] + 0x80000000) & 0xFFFFFFFF) - 0x80000000
         stats.timestamp_wraps += int(((dt > 0) & (t[1:] < t[:-1])).sum())
-        time = np.empty(n, np.int64)
-        time[0] = t[0]
-        np.cumsum(dt, out=time[1:])
-        time[1:] += t[0]
-        return np.ones(n, bool), time
-    tracker = SequenceTracker()
-    keep = np.zeros(n, bool)
-    time = np.zeros(n, np.int64)
-    for i, (a, b) in enumerate(zip(seq.tolist(), ts.tolist())):
-        t_us = tracker.step(a, b, stats)
+        time[i0:] = tracker.time_us + np.cumsum(dt)
+        keep[i0:] = True
+        if n > i0:
+            tracker.last_seq, tracker.last_ts, tracker.time_us = int(s[-1]), int(t[-1]), int(time[-1])
+        return keep, time
+    for i in range(i0, n):
+        t_us = tracker.step(int(s_all[i]), int(t_all[i]), stats)
         if t_us is not None:
             keep[i], time[i] = True, t_us
     return keep, time
 
 
-def decode_capture(data: bytes | bytearray | memoryview | np.ndarray) -> ImuCapture:
-    """Decode a whole recorded byte stream at once -> :class:`ImuCapture`. Never raises on content.
+@dataclass
+class _ImuPart:
+    """The valid IMU frames of N sensors of one batch, in stream order (wire integers)."""
 
-    Same frames and counters as feeding ``data`` to a fresh StreamDecoder in one call; a trailing
-    partial frame (no delimiter) is ignored unless it is longer than any frame (a length error).
-    """
-    buf = np.frombuffer(bytes(data), dtype=np.uint8) if not isinstance(data, np.ndarray) else data.astype(np.uint8)
-    stats = DecoderStats(bytes_in=int(buf.size))
-    delims = np.flatnonzero(buf == 0)
-    tail = buf.size - (int(delims[-1]) + 1 if delims.size else 0)
-    if tail > framing.MAX_ENCODED_LEN:
-        stats.length_errors += 1
-        stats.resyncs += 1
-        stats.bytes_discarded += tail
-    starts = np.concatenate([[0], delims[:-1] + 1]).astype(np.int64) if delims.size else np.zeros(0, np.int64)
-    lengths = delims.astype(np.int64) - starts
-    bad_len = (lengths > 0) & ((lengths <= framing.MIN_FRAME_LEN) | (lengths > framing.MAX_ENCODED_LEN))
+    seq: np.ndarray
+    ts: np.ndarray
+    time_us: np.ndarray
+    site: np.ndarray
+    status: np.ndarray
+    quat: np.ndarray
+    acc: np.ndarray
+    gyro: np.ndarray  # (F, N, 3) int16, zero where has_gyro is False
+    has_gyro: np.ndarray
+
+
+def _runs(block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and lengths of the non-empty runs between 0x00 bytes of a block that ends with one."""
+    nz = block != 0
+    if not nz.any():
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    edge = np.diff(nz.view(np.int8), prepend=np.int8(0))  # +1 where a run starts, -1 after it ends
+    starts = np.flatnonzero(edge == 1)
+    ends = np.flatnonzero(edge == -1)
+    return starts, ends - starts
+
+
+def _imu_checks(dec: np.ndarray, r: np.ndarray, stats: DecoderStats) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sensor counts, gyro flags and validity of the IMU rows ``r`` of one length group, counting
+    the malformed ones by reason with the checks (and order) of :func:`~.messages.decode_payload`."""
+    payload_len = dec.shape[1] - _H - framing.CRC_LEN
+    cnt = dec[r, _H].astype(np.int64)  # rows are >= 10 bytes, so these two columns exist
+    gy = (dec[r, _H + 1] & IMU_FLAG_HAS_GYRO) != 0
+    rec = np.where(gy, IMU_DTYPES[True].itemsize, IMU_DTYPES[False].itemsize)
+    short = np.full(len(r), payload_len < IMU_FIXED_LEN)
+    bad_count = ~short & ((cnt < IMU_MIN_SENSORS) | (cnt > IMU_MAX_SENSORS))
+    truncated = ~short & ~bad_count & (payload_len < IMU_FIXED_LEN + cnt * rec)
+    if (short | truncated).any():
+        stats.count_malformed("imu_sample.length", int((short | truncated).sum()))
+    if bad_count.any():
+        stats.count_malformed("imu_sample.sensor_count", int(bad_count.sum()))
+    return cnt, gy, ~(short | bad_count | truncated)
+
+
+def _scan_block(block: np.ndarray, offset: int, stats: DecoderStats) -> tuple[np.ndarray, np.ndarray]:
+    """Count the chunks of one block of whole delimited chunks (it ends with 0x00) and their
+    length errors; returns absolute starts and lengths of the chunks of a possible frame length."""
+    starts, lengths = _runs(block)
+    stats.frames_seen += int(starts.size)
+    bad_len = (lengths <= framing.MIN_FRAME_LEN) | (lengths > framing.MAX_ENCODED_LEN)
     stats.length_errors += int(bad_len.sum())
     stats.resyncs += int(bad_len.sum())
     stats.bytes_discarded += int(lengths[bad_len].sum())
+    return starts[~bad_len] + offset, lengths[~bad_len]
 
+
+def _decode_batch(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, stats: DecoderStats,
+                  tracker: SequenceTracker, parts: dict[int, list[_ImuPart]], other: list[Frame]) -> None:
+    """Decode candidate chunks (in stream order, 11..255 bytes) into ``parts`` and ``other``."""
     # Per length group: COBS, CRC, version. Keep (chunk index, group, row) of the good frames.
     good_chunk, good_group, good_row = [], [], []
     groups: list[np.ndarray] = []
-    ok_len = (lengths > framing.MIN_FRAME_LEN) & (lengths <= framing.MAX_ENCODED_LEN)
-    for e in np.unique(lengths[ok_len]).tolist():
-        idx = np.flatnonzero(ok_len & (lengths == e))
+    for e in np.unique(lengths).tolist():
+        idx = np.flatnonzero(lengths == e)
         # rows of e bytes starting at each chunk: a strided view, only the selected rows are copied
         dec, ok = framing.cobs_decode_rows(sliding_window_view(buf, e)[starts[idx]])
         stats.cobs_errors += int((~ok).sum())
-        crc = framing.crc16_rows(np.ascontiguousarray(dec[:, :-2].T).T) if dec.shape[0] else np.zeros(0, np.uint16)
+        crc = framing.crc16_rows(np.ascontiguousarray(dec[:, :-2].T).T)
         sent = dec[:, -2].astype(np.uint16) | (dec[:, -1].astype(np.uint16) << 8)
         crc_bad = ok & (crc != sent)
         stats.crc_errors += int(crc_bad.sum())
@@ -185,11 +238,8 @@ def decode_capture(data: bytes | bytearray | memoryview | np.ndarray) -> ImuCapt
         good_group.append(np.full(int(good.sum()), g, np.int64))
         good_row.append(np.flatnonzero(good))
     if not groups:
-        cap = _empty_capture()
-        cap.stats = stats
-        return cap
-    chunk = np.concatenate(good_chunk)
-    order = np.argsort(chunk, kind="stable")
+        return
+    order = np.argsort(np.concatenate(good_chunk), kind="stable")
     grp = np.concatenate(good_group)[order]
     row = np.concatenate(good_row)[order]
     n = len(order)
@@ -204,7 +254,7 @@ def decode_capture(data: bytes | bytearray | memoryview | np.ndarray) -> ImuCapt
         seq[sel] = dec[r, 2].astype(np.uint16) | (dec[r, 3].astype(np.uint16) << 8)
         ts[sel] = (dec[r, 4].astype(np.uint32) | (dec[r, 5].astype(np.uint32) << 8)
                    | (dec[r, 6].astype(np.uint32) << 16) | (dec[r, 7].astype(np.uint32) << 24))
-    keep, time_us = _track_sequence(seq, ts, stats)
+    keep, time_us = _track_sequence(seq, ts, stats, tracker)
 
     # IMU frames, vectorised per (group, sensor count, gyro flag); the rest one by one.
     is_imu = keep & (mtype == MsgType.IMU_SAMPLE)
@@ -214,67 +264,119 @@ def decode_capture(data: bytes | bytearray | memoryview | np.ndarray) -> ImuCapt
     valid_imu = np.zeros(n, bool)
     for g, dec in enumerate(groups):
         sel = imu_pos[grp[imu_pos] == g]
-        if sel.size == 0:
-            continue
-        payload_len = dec.shape[1] - _H - framing.CRC_LEN
-        r = row[sel]
-        cnt = dec[r, _H].astype(np.int64)
-        gy = (dec[r, _H + 1] & IMU_FLAG_HAS_GYRO) != 0
-        rec = np.where(gy, IMU_DTYPES[True].itemsize, IMU_DTYPES[False].itemsize)
-        fine = (payload_len >= IMU_FIXED_LEN) & (cnt <= MAX_SENSORS) & (payload_len >= IMU_FIXED_LEN + cnt * rec)
-        n_sens[sel], has_gyro[sel], valid_imu[sel] = cnt, gy, fine
-    stats.malformed += int((is_imu & ~valid_imu).sum())
-    other: list[Frame] = []
+        if sel.size:
+            n_sens[sel], has_gyro[sel], valid_imu[sel] = _imu_checks(dec, row[sel], stats)
     yielded = valid_imu.copy()
     for i in np.flatnonzero(keep & (mtype != MsgType.IMU_SAMPLE)).tolist():
-        dec = groups[grp[i]]
-        raw = dec[row[i]]
-        msg = parse_payload(int(version[i]), int(mtype[i]), int(seq[i]), int(ts[i]),
-                            raw[_H:len(raw) - framing.CRC_LEN].tobytes())
-        if msg is None:
-            stats.malformed += 1
+        raw = groups[grp[i]][row[i]]
+        msg = decode_payload(int(version[i]), int(mtype[i]), int(seq[i]), int(ts[i]),
+                             raw[_H:len(raw) - framing.CRC_LEN].tobytes())
+        if isinstance(msg, MalformedFrame):
+            stats.count_malformed(msg.key)
             continue
         if isinstance(msg, UnknownFrame):
             stats.unknown_type += 1
         object.__setattr__(msg, "time_us", int(time_us[i]))
         other.append(msg)
         yielded[i] = True
-    stats.frames = int(yielded.sum())
+    stats.frames += int(yielded.sum())
     for t, c in zip(*np.unique(mtype[yielded], return_counts=True)):
         stats.count_type(int(t), int(c))
 
     imu_idx = np.flatnonzero(valid_imu)
-    if imu_idx.size == 0:
+    for ns in np.unique(n_sens[imu_idx]).tolist():
+        chosen = imu_idx[n_sens[imu_idx] == ns]
+        f = chosen.size
+        site = np.zeros((f, ns), np.uint8)
+        status = np.zeros((f, ns), np.uint8)
+        quat = np.zeros((f, ns, 4), np.int16)
+        acc = np.zeros((f, ns, 3), np.int16)
+        gyro = np.zeros((f, ns, 3), np.int16)
+        for g, dec in enumerate(groups):
+            for gy in (False, True):
+                m = (grp[chosen] == g) & (has_gyro[chosen] == gy)
+                if not m.any():
+                    continue
+                dt = IMU_DTYPES[gy]
+                body = dec[row[chosen[m]], _H + IMU_FIXED_LEN:_H + IMU_FIXED_LEN + ns * dt.itemsize]
+                rec = np.ascontiguousarray(body).view(dt).reshape(-1, ns)
+                site[m], status[m], quat[m], acc[m] = rec["site_id"], rec["status"], rec["quat_wxyz"], rec["acc_m_s2"]
+                if gy:
+                    gyro[m] = rec["gyro_rad_s"]
+        parts.setdefault(ns, []).append(_ImuPart(seq[chosen], ts[chosen], time_us[chosen], site, status, quat, acc,
+                                                 gyro, has_gyro[chosen]))
+
+
+def decode_capture(data: bytes | bytearray | memoryview | np.ndarray, block_bytes: int = BLOCK_BYTES,
+                   batch_frames: int = BATCH_FRAMES) -> ImuCapture:
+    """Decode a whole recorded byte stream at once -> :class:`ImuCapture`. Never raises on content.
+
+    Same frames and counters as feeding ``data`` to a fresh StreamDecoder in one call; a trailing
+    partial frame (no delimiter) is ignored unless it is longer than any frame (a length error).
+    The stream is scanned in blocks of about ``block_bytes`` cut at delimiters and its candidate
+    frames decoded in batches of about ``batch_frames`` (the sequence state carries over), so
+    memory beyond the input and the result stays bounded whatever the input holds (50 MB of 0x00
+    bytes once took 29x the file; see tests/stream/test_protocol_memory.py for the budget).
+    """
+    raw = data.astype(np.uint8).tobytes() if isinstance(data, np.ndarray) else bytes(data)
+    buf = np.frombuffer(raw, np.uint8)
+    stats = DecoderStats(bytes_in=len(raw))
+    end = raw.rfind(b"\x00") + 1  # everything after the last delimiter is the tail
+    tail = len(raw) - end
+    tracker = SequenceTracker()
+    parts: dict[int, list[_ImuPart]] = {}
+    other: list[Frame] = []
+    pending: list[tuple[np.ndarray, np.ndarray]] = []
+    n_pending = 0
+
+    def flush() -> None:
+        nonlocal n_pending
+        if n_pending:
+            _decode_batch(buf, np.concatenate([p[0] for p in pending]), np.concatenate([p[1] for p in pending]),
+                          stats, tracker, parts, other)
+        pending.clear()
+        n_pending = 0
+
+    pos = 0
+    while pos < end:
+        stop = min(pos + max(1, int(block_bytes)), end)
+        if stop < end:
+            cut = raw.rfind(b"\x00", pos, stop)
+            stop = (cut if cut >= 0 else raw.find(b"\x00", stop)) + 1  # a run longer than a block: to its end
+        cand = _scan_block(buf[pos:stop], pos, stats)
+        pending.append(cand)
+        n_pending += cand[0].size
+        if n_pending >= batch_frames:
+            flush()
+        pos = stop
+    flush()
+    if tail > framing.MAX_ENCODED_LEN:
+        stats.frames_seen += 1
+        stats.length_errors += 1
+        stats.resyncs += 1
+        stats.bytes_discarded += tail
+    if not parts:
         cap = _empty_capture()
         cap.other_frames, cap.stats = other, stats
         return cap
-    counts = np.bincount(n_sens[imu_idx], minlength=MAX_SENSORS + 1)
-    n_major = int(np.argmax(counts))
-    chosen = imu_idx[n_sens[imu_idx] == n_major]
-    skipped = int(imu_idx.size - chosen.size)
+    totals = {ns: sum(p.seq.size for p in ps) for ns, ps in parts.items()}
+    n_major = max(totals, key=lambda ns: (totals[ns], -ns))  # the most common count, the smallest on a tie
+    skipped = sum(totals.values()) - totals[n_major]
     if skipped:
         log.debug("%d IMU frames with another sensor count than %d skipped", skipped, n_major)
-    f = chosen.size
-    site = np.zeros((f, n_major), np.uint8)
-    status = np.zeros((f, n_major), np.uint8)
-    quat = np.zeros((f, n_major, 4), np.int16)
-    acc = np.zeros((f, n_major, 3), np.int16)
-    any_gyro = bool(has_gyro[chosen].any())
-    gyro = np.full((f, n_major, 3), np.nan) if any_gyro else None
-    for g, dec in enumerate(groups):
-        for gy in (False, True):
-            m = (grp[chosen] == g) & (has_gyro[chosen] == gy)
-            if not m.any():
-                continue
-            dt = IMU_DTYPES[gy]
-            body = dec[row[chosen[m]], _H + IMU_FIXED_LEN:_H + IMU_FIXED_LEN + n_major * dt.itemsize]
-            rec = np.ascontiguousarray(body).view(dt).reshape(-1, n_major)
-            site[m], status[m], quat[m], acc[m] = rec["site_id"], rec["status"], rec["quat_wxyz"], rec["acc_m_s2"]
-            if gy:
-                gyro[m] = rec["gyro_rad_s"] / float(GYRO_LSB_PER_RAD_S)
-    return ImuCapture(seq=seq[chosen], timestamp_us=ts[chosen], time_us=time_us[chosen], site_ids=site, status=status,
-                      quat_wxyz=quat / float(QUAT_LSB_PER_UNIT), acc_m_s2=acc / float(ACC_LSB_PER_M_S2),
-                      gyro_rad_s=gyro, other_frames=other, stats=stats, skipped_layout=skipped)
+    chosen = parts[n_major]
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(p, name) for p in chosen])
+
+    has_gyro = cat("has_gyro")
+    gyro = None
+    if has_gyro.any():
+        gyro = np.where(has_gyro[:, None, None], cat("gyro") / float(GYRO_LSB_PER_RAD_S), np.nan)
+    return ImuCapture(seq=cat("seq"), timestamp_us=cat("ts"), time_us=cat("time_us"), site_ids=cat("site"),
+                      status=cat("status"), quat_wxyz=cat("quat") / float(QUAT_LSB_PER_UNIT),
+                      acc_m_s2=cat("acc") / float(ACC_LSB_PER_M_S2), gyro_rad_s=gyro, other_frames=other,
+                      stats=stats, skipped_layout=skipped)
 
 
 def encode_imu_raw(seq: np.ndarray, timestamp_us: np.ndarray, site_ids: np.ndarray, status: np.ndarray,
@@ -287,8 +389,8 @@ def encode_imu_raw(seq: np.ndarray, timestamp_us: np.ndarray, site_ids: np.ndarr
     """
     quat_q14 = np.asarray(quat_q14, np.int16)
     f, n = quat_q14.shape[:2]
-    if not 0 < n <= MAX_SENSORS:
-        raise InputError(None, "site_ids", f"need 1..{MAX_SENSORS} sensors, got {n}")
+    if not IMU_MIN_SENSORS <= n <= IMU_MAX_SENSORS:
+        raise InputError(None, "site_ids", f"need {IMU_MIN_SENSORS}..{IMU_MAX_SENSORS} sensors, got {n}")
     has_gyro = gyro_raw is not None
     dt = IMU_DTYPES[has_gyro]
     rec = np.zeros((f, n), dtype=dt)

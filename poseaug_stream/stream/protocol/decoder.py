@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 from poseaug_stream.stream.protocol import framing
-from poseaug_stream.stream.protocol.messages import (Frame, ImuSample, MsgType, UnknownFrame, check_frame,
-                                                     parse_payload)
+from poseaug_stream.stream.protocol.messages import (Frame, ImuSample, MalformedFrame, MsgType, UnknownFrame,
+                                                     check_frame, decode_payload)
 
 _TYPE_NAMES = {int(t): t.name.lower() for t in MsgType}
 
@@ -23,11 +23,23 @@ _TYPE_NAMES = {int(t): t.name.lower() for t in MsgType}
 class DecoderStats:
     """Counters of a decoder. Byte-level: ``crc_errors``, ``cobs_errors``, ``length_errors``
     (each discarded chunk is also one ``resyncs``, its bytes in ``bytes_discarded``). Frame-level:
-    ``version_errors`` (other major, dropped), ``malformed`` (payload too short for its type),
+    ``version_errors`` (other major, dropped), ``malformed`` (payload too short for its type or a
+    field out of its schema range; per ``"message.field"`` in ``malformed_by_field``),
     ``unknown_type`` (yielded as UnknownFrame). Sequence: ``dropped_frames`` over ``seq_gaps``,
-    ``duplicates`` (dropped), ``out_of_order`` (yielded), ``seq_wraps``, ``timestamp_wraps``."""
+    ``duplicates`` (dropped), ``out_of_order`` (yielded), ``seq_wraps``, ``timestamp_wraps``.
+
+    ``frames_seen`` counts every frame-sized thing between delimiters (a non-empty run, or a run
+    cut off for being too long); each ends in exactly one of the other outcomes, so always::
+
+        frames_seen == frames + malformed + duplicates + version_errors
+                       + crc_errors + cobs_errors + length_errors
+
+    (``frames`` = yielded messages, UnknownFrame included). ``dropped_frames`` is not a term: it
+    counts sequence numbers that never arrived intact, which includes those lost to CRC errors.
+    """
 
     bytes_in: int = 0
+    frames_seen: int = 0
     frames: int = 0
     frames_by_type: dict[str, int] = field(default_factory=dict)
     crc_errors: int = 0
@@ -37,6 +49,7 @@ class DecoderStats:
     bytes_discarded: int = 0
     version_errors: int = 0
     malformed: int = 0
+    malformed_by_field: dict[str, int] = field(default_factory=dict)
     unknown_type: int = 0
     dropped_frames: int = 0
     seq_gaps: int = 0
@@ -51,6 +64,10 @@ class DecoderStats:
     def count_type(self, msg_type: int, n: int = 1) -> None:
         name = _TYPE_NAMES.get(msg_type, "unknown")
         self.frames_by_type[name] = self.frames_by_type.get(name, 0) + n
+
+    def count_malformed(self, key: str, n: int = 1) -> None:
+        self.malformed += n
+        self.malformed_by_field[key] = self.malformed_by_field.get(key, 0) + n
 
 
 class SequenceTracker:
@@ -100,9 +117,14 @@ class StreamDecoder:
     :class:`Command` or :class:`UnknownFrame`, each with ``time_us`` set to the unwrapped device
     clock. Bytes after the last delimiter wait for the next call (``pending_bytes``); more than
     one maximal frame of them without a delimiter is discarded as one length error.
+
+    ``yield_malformed``: also return a :class:`MalformedFrame` for each CRC-valid frame with a
+    bad payload (counted in ``malformed`` either way, never in ``frames``), so a consumer that
+    tracks sequence numbers itself (the pipeline, across reconnects) sees that its seq arrived.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, yield_malformed: bool = False) -> None:
+        self.yield_malformed = yield_malformed
         self.stats = DecoderStats()
         self._buf = bytearray()
         self._discarding = False
@@ -118,8 +140,8 @@ class StreamDecoder:
         self._discarding = False
         self._seq = SequenceTracker()
 
-    def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
-        out: list[Frame] = []
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Frame | MalformedFrame]:
+        out: list[Frame | MalformedFrame] = []
         data = bytes(data)
         st = self.stats
         st.bytes_in += len(data)
@@ -149,6 +171,7 @@ class StreamDecoder:
             return
         if len(self._buf) + len(rest) > framing.MAX_ENCODED_LEN:
             # No frame is this long: drop it now rather than buffer without bound.
+            st.frames_seen += 1
             st.length_errors += 1
             st.resyncs += 1
             st.bytes_discarded += len(self._buf) + len(rest)
@@ -157,8 +180,9 @@ class StreamDecoder:
             return
         self._buf += rest
 
-    def _chunk(self, chunk: bytes, out: list[Frame]) -> None:
+    def _chunk(self, chunk: bytes, out: list[Frame | MalformedFrame]) -> None:
         st = self.stats
+        st.frames_seen += 1
         if not framing.MIN_FRAME_LEN < len(chunk) <= framing.MAX_ENCODED_LEN:
             st.length_errors += 1
             st.resyncs += 1
@@ -186,9 +210,12 @@ class StreamDecoder:
         time_us = self._seq.step(seq, ts, st)
         if time_us is None:
             return
-        msg = parse_payload(version, msg_type, seq, ts, raw[framing.HEADER_LEN:-framing.CRC_LEN])
-        if msg is None:
-            st.malformed += 1
+        msg = decode_payload(version, msg_type, seq, ts, raw[framing.HEADER_LEN:-framing.CRC_LEN])
+        if isinstance(msg, MalformedFrame):
+            st.count_malformed(msg.key)
+            if self.yield_malformed:
+                object.__setattr__(msg, "time_us", time_us)
+                out.append(msg)
             return
         if isinstance(msg, UnknownFrame):
             st.unknown_type += 1

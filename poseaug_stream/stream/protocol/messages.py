@@ -86,6 +86,15 @@ def site_name(site_id: int) -> str:
     return SITE_NAMES.get(int(site_id), f"site_{int(site_id)}")
 
 
+def site_id_of(name: str) -> int | None:
+    """The wire id of a site name, the inverse of :func:`site_name` (``"site_7"`` -> 7); None if neither."""
+    if name in SITE_IDS:
+        return SITE_IDS[name]
+    if name.startswith("site_") and name[5:].isdigit() and int(name[5:]) < 256:
+        return int(name[5:])
+    return None
+
+
 def sites_to_ids(sites: tuple[str, ...] | list[str], source: str | None = None) -> np.ndarray:
     """``(S,)`` site names -> ``(S,)`` uint8 wire ids; raises :class:`InputError` on unknown names."""
     unknown = [s for s in sites if s not in SITE_IDS]
@@ -229,25 +238,59 @@ class UnknownFrame:
 
 Frame = Union[ImuSample, DeviceInfo, Status, Ack, Command, UnknownFrame]
 
+
+@dataclass(frozen=True)
+class MalformedFrame:
+    """A CRC-valid frame whose payload breaks its type's v1 layout: too short (``bad_field ==
+    "length"``) or a field outside its schema range (``bad_field`` names it, e.g. ``"sample_rate_hz"``).
+
+    Not a message: decoders count it (``malformed``) and drop it. Its seq is real (the CRC holds),
+    so a decoder asked to (``StreamDecoder(yield_malformed=True)``) hands it on for sequence
+    accounting across connections; ``reason`` is a one-line description for logs.
+    """
+
+    seq: int
+    timestamp_us: int
+    msg_type: int
+    bad_field: str
+    reason: str
+    time_us: int | None = field(default=None, compare=False)
+
+    @property
+    def key(self) -> str:
+        """``"<message name>.<field>"``, the key of ``DecoderStats.malformed_by_field``."""
+        return f"{message_name(self.msg_type)}.{self.bad_field}"
+
+
+def message_name(msg_type: int) -> str:
+    """Schema name of a message type id (``"type_0x7f"`` for ids the schema does not define)."""
+    for name, spec in layout.MESSAGES.items():
+        if spec["id"] == msg_type:
+            return name
+    return f"type_0x{int(msg_type):02x}"
+
 _FMT = {"u8": "B", "i8": "b", "u16": "H", "i16": "h", "u32": "I", "i32": "i"}
 _NP = {"u8": "u1", "i8": "i1", "u16": "<u2", "i16": "<i2", "u32": "<u4", "i32": "<i4"}
 
 
 class _Codec:
     """Pack/unpack of one message's fields as listed in the schema: scalars and fixed arrays,
-    then at most one variable array whose length is a previous field."""
+    then at most one variable array whose length is a previous field, with the schema's ranges."""
 
     def __init__(self, spec: dict):
         self.fields = spec["fields"]
+        self.ranges = spec.get("ranges", {})
         self.var = next(((n, t, c) for n, t, c, _ in self.fields if isinstance(c, str)), None)
         fixed = [(n, t, c) for n, t, c, _ in self.fields if not isinstance(c, str)]
         self.fixed = fixed
         self.struct = struct.Struct("<" + "".join(f"{c or ''}{_FMT[t]}" for _, t, c in fixed))
         self.count_fields = {c for _, _, c, _ in self.fields if isinstance(c, str)}
 
-    def unpack(self, payload: bytes) -> dict | None:
+    def unpack(self, payload: bytes) -> dict | tuple[str, str]:
+        """The field values, or ``(field, reason)`` when the payload is malformed (``"length"``
+        when too short; a ranged field's name when out of range, checked in schema order)."""
         if len(payload) < self.struct.size:
-            return None
+            return "length", f"payload of {len(payload)} bytes, the v1 layout needs {self.struct.size}"
         flat = self.struct.unpack_from(payload, 0)
         out, i = {}, 0
         for name, _, count in self.fixed:
@@ -255,12 +298,17 @@ class _Codec:
                 out[name], i = tuple(flat[i:i + count]), i + count
             else:
                 out[name], i = flat[i], i + 1
+        bad = range_problem(self.ranges, out)
+        if bad is not None:
+            return bad
         if self.var:
             name, t, cfield = self.var
             n = out[cfield]
             size = struct.calcsize(_FMT[t])
-            if n > MAX_SENSORS or len(payload) < self.struct.size + n * size:
-                return None
+            if n > MAX_SENSORS:  # only reachable for a count field the schema gives no range
+                return cfield, f"{cfield} {n} exceeds {MAX_SENSORS}"
+            if len(payload) < self.struct.size + n * size:
+                return "length", f"payload of {len(payload)} bytes, {n} {name} need {self.struct.size + n * size}"
             out[name] = struct.unpack_from(f"<{n}{_FMT[t]}", payload, self.struct.size)
         return out
 
@@ -277,12 +325,29 @@ class _Codec:
         return out
 
 
+def range_problem(ranges: dict, values: dict) -> tuple[str, str] | None:
+    """``(field, reason)`` of the first field of ``values`` outside its schema range, else None.
+
+    ``ranges`` maps a field to ``(lo, hi)``; a str bound is the value of that other field. Fields
+    with constant bounds are checked first, so a reason never cites an out-of-range bound."""
+    for name, (lo, hi) in sorted(ranges.items(), key=lambda kv: any(isinstance(b, str) for b in kv[1])):
+        v = values[name]
+        lo_v = values[lo] if isinstance(lo, str) else lo
+        hi_v = values[hi] if isinstance(hi, str) else hi
+        if not lo_v <= v <= hi_v:
+            span = f"{lo_v}..{hi_v}" + (f" ({hi})" if isinstance(hi, str) else "")
+            return name, f"{name} {v} outside {span}"
+    return None
+
+
 _CODECS = {spec["id"]: _Codec(spec) for spec in layout.MESSAGES.values()}
 _IMU = layout.MESSAGES["imu_sample"]
 _REP = _IMU["repeat"]
 IMU_FIXED_LEN: int = _IMU["fixed_len"]
 IMU_RECORD_LEN: int = _REP["base_len"]
 IMU_RECORD_GYRO_LEN: int = _REP["base_len"] + _REP["opt_len"]
+#: imu_sample sensor_count bounds (schema range): a sample of 0 sensors is malformed.
+IMU_MIN_SENSORS, IMU_MAX_SENSORS = _IMU["ranges"]["sensor_count"]
 
 
 def imu_record_dtype(has_gyro: bool) -> np.dtype:
@@ -331,7 +396,7 @@ def quantize_imu(quat_wxyz: np.ndarray, acc_m_s2: np.ndarray, gyro_rad_s: np.nda
 
 def _check_imu(s: ImuSample) -> None:
     n = len(s.site_ids)
-    if not 0 < n <= MAX_SENSORS:
+    if not IMU_MIN_SENSORS <= n <= IMU_MAX_SENSORS:
         raise InputError(None, "site_ids", f"need 1..{MAX_SENSORS} sensors, got {n}")
     arrays = (("quat_wxyz", s.quat_wxyz, 4), ("acc_m_s2", s.acc_m_s2, 3), ("gyro_rad_s", s.gyro_rad_s, 3))
     for name, arr, width in arrays:
@@ -374,16 +439,32 @@ def parse_payload(version: int, msg_type: int, seq: int, timestamp_us: int, payl
     """The typed message of a CRC-checked frame, or None if the payload is malformed for its type.
 
     Payloads longer than the v1 layout are accepted (newer minor versions append fields); an
-    unknown ``msg_type`` gives an :class:`UnknownFrame`. Never raises.
+    unknown ``msg_type`` gives an :class:`UnknownFrame`. Never raises. :func:`decode_payload`
+    says why a payload is malformed.
     """
+    msg = decode_payload(version, msg_type, seq, timestamp_us, payload)
+    return None if isinstance(msg, MalformedFrame) else msg
+
+
+def decode_payload(version: int, msg_type: int, seq: int, timestamp_us: int,
+                   payload: bytes) -> Frame | MalformedFrame:
+    """:func:`parse_payload`, with a :class:`MalformedFrame` saying why instead of None. Never raises."""
+    def malformed(field_name: str, reason: str) -> MalformedFrame:
+        return MalformedFrame(seq, timestamp_us, msg_type, field_name, f"{message_name(msg_type)}: {reason}",
+                              time_us=timestamp_us)
+
     if msg_type == MsgType.IMU_SAMPLE:
+        # The same checks, in the same order, as the vectorised decoder (capture.py).
         if len(payload) < IMU_FIXED_LEN:
-            return None
+            return malformed("length", f"payload of {len(payload)} bytes, the v1 layout needs {IMU_FIXED_LEN}")
         n, flags = payload[0], payload[1]
+        if not IMU_MIN_SENSORS <= n <= IMU_MAX_SENSORS:
+            return malformed("sensor_count", f"sensor_count {n} outside {IMU_MIN_SENSORS}..{IMU_MAX_SENSORS}")
         has_gyro = bool(flags & IMU_FLAG_HAS_GYRO)
         dt = IMU_DTYPES[has_gyro]
-        if n > MAX_SENSORS or len(payload) < IMU_FIXED_LEN + n * dt.itemsize:
-            return None
+        if len(payload) < IMU_FIXED_LEN + n * dt.itemsize:
+            return malformed("length", f"payload of {len(payload)} bytes, {n} sensors need "
+                                       f"{IMU_FIXED_LEN + n * dt.itemsize}")
         rec = np.frombuffer(payload, dtype=dt, count=n, offset=IMU_FIXED_LEN)
         return ImuSample(
             seq=seq, timestamp_us=timestamp_us, site_ids=rec["site_id"].copy(),
@@ -394,8 +475,8 @@ def parse_payload(version: int, msg_type: int, seq: int, timestamp_us: int, payl
     if codec is None:
         return UnknownFrame(seq, timestamp_us, msg_type, version, bytes(payload), time_us=timestamp_us)
     values = codec.unpack(payload)
-    if values is None:
-        return None
+    if isinstance(values, tuple):
+        return malformed(*values)
     if msg_type == MsgType.DEVICE_INFO:
         values.pop("sensor_count")
         return DeviceInfo(seq=seq, timestamp_us=timestamp_us, protocol_minor=version & 0x0F, time_us=timestamp_us,
@@ -429,7 +510,7 @@ def parse_frame(raw: bytes) -> Frame:
     if header is None:
         raise FrameError(kind, f"{len(raw)}-byte frame rejected")
     version, msg_type, seq, ts = header
-    msg = parse_payload(version, msg_type, seq, ts, bytes(raw[framing.HEADER_LEN:-framing.CRC_LEN]))
-    if msg is None:
-        raise FrameError("malformed", f"payload too short for message type 0x{msg_type:02X}")
+    msg = decode_payload(version, msg_type, seq, ts, bytes(raw[framing.HEADER_LEN:-framing.CRC_LEN]))
+    if isinstance(msg, MalformedFrame):
+        raise FrameError("malformed", msg.reason)
     return msg
