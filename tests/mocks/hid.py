@@ -53,3 +53,23 @@ class FakeHidTransport:
 
     def close(self) -> None:
         self.is_open = False
+
+
+def hid_info(vendor_id: int, product_id: int, path: str = "/dev/hidraw0", manufacturer: str = "",
+             product: str = "", interface: int = 0) -> dict:
+    """One entry as ``hid.enumerate`` returns it (the keys the package reads)."""
+    return {"vendor_id": vendor_id, "product_id": product_id, "path": path.encode(), "manufacturer_string": manufacturer,
+            "product_string": product, "interface_number": interface}
+
+
+class FakeHidBus:
+    """``hid.enumerate`` over a list of :func:`hid_info` entries; plug/unplug by editing ``devices``."""
+
+    def __init__(self, *devices: dict) -> None:
+        self.devices = list(devices)
+        self.calls = 0
+
+    def enumerate(self, vendor_id: int = 0, product_id: int = 0) -> list[dict]:
+        self.calls += 1
+        return [dict(d) for d in self.devices
+                if vendor_id in (0, d["vendor_id"]) and product_id in (0, d["product_id"])]

@@ -9,6 +9,7 @@ byte is in (no read-size or inter-byte timeout adds latency). A port that errors
 
 from __future__ import annotations
 
+import errno
 import select
 import termios
 
@@ -18,6 +19,7 @@ from poseaug_stream.stream.protocol.messages import SITE_IDS
 from poseaug_stream.stream.sources.base import SourceInfo
 from poseaug_stream.stream.sources.link import LinkLost, LinkSource
 from poseaug_stream.stream.sources.serial.config import SerialSourceConfig
+from poseaug_stream.stream.sources.serial.probe import permission_hint
 
 # Ports without a descriptor (loop://, socket://) are polled with this read timeout instead.
 _POLL_TIMEOUT_S = 0.005
@@ -41,7 +43,13 @@ class SerialSource(LinkSource):
         return self._fd if self.link_up else None
 
     def _link_open(self) -> None:
-        self._port = serial.serial_for_url(self.config.port, baudrate=self.config.baudrate, timeout=_POLL_TIMEOUT_S)
+        try:
+            self._port = serial.serial_for_url(self.config.port, baudrate=self.config.baudrate,
+                                               timeout=_POLL_TIMEOUT_S)
+        except serial.SerialException as exc:
+            if exc.errno == errno.EACCES:  # say what to do (LinkSource reports it as "cannot open (...)")
+                raise OSError(errno.EACCES, permission_hint(self.config.port)) from exc
+            raise
         # URL ports (loop://, socket://, ...) have no descriptor to select() on: the source then
         # polls with the read timeout. io.UnsupportedOperation is both an OSError and a ValueError.
         fileno = getattr(self._port, "fileno", None)
