@@ -11,6 +11,7 @@ import sys
 import threading
 from pathlib import Path
 
+from poseaug_stream.commands import argtypes
 from poseaug_stream.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -25,9 +26,11 @@ def register(groups) -> None:
     src.add_argument("--replay", type=Path, metavar="FILE", help="play a raw capture or IMU file in-process")
     p.add_argument("--protocol", default="poseaug", choices=("poseaug", "bno08x-rvc", "witmotion"),
                    help="byte protocol on the serial port(s)")
-    p.add_argument("--baud", type=int, default=921600)
+    p.add_argument("--baud", type=argtypes.positive_int, default=921600, metavar="BIT_S",
+                   help="serial line speed in bit/s (default 921600; ptys ignore it)")
     p.add_argument("--sites", default=None, help="comma-separated sites of the ports (single-sensor protocols)")
-    p.add_argument("--speed", type=float, default=1.0, help="--replay speed (0 = as fast as possible)")
+    p.add_argument("--speed", type=argtypes.non_negative, default=1.0,
+                   help="--replay speed factor (1 = real time, 0 = as fast as possible)")
     p.add_argument("--model", default=None,
                    help="ONNX model (default models/transpose_online.onnx when present); 'none': raw sensor bones "
                         "on the skeleton; 'off': no poses (IMU only, any number of sensors)")
@@ -35,17 +38,31 @@ def register(groups) -> None:
     cal.add_argument("--calibration", type=Path, default=None, help="use this calibration file")
     cal.add_argument("--calibrate", nargs="?", const=Path("calibration.json"), type=Path, metavar="OUT",
                      help="run the guided calibration first and save it (default calibration.json)")
-    p.add_argument("--record", type=Path, default=None, help="record to this .npz (raw bytes beside it, .raw)")
+    p.add_argument("--record", type=Path, default=None,
+                   help="record to this .npz, kept up to date about every second (raw bytes beside it, .raw)")
     p.add_argument("--bvh", type=Path, default=None, help="with --record: also export the poses as BVH at the end")
-    p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--seconds", type=argtypes.positive, default=None, metavar="S",
+                   help="stop after S seconds of wall time")
     p.add_argument("--stats-json", type=Path, default=None, help="write the run's counters here")
     p.add_argument("--vmc", nargs="?", const="127.0.0.1:39539", default=None, metavar="HOST:PORT",
                    help="send VMC protocol (OSC/UDP), default 127.0.0.1:39539")
     p.add_argument("--lsl", action="store_true", help="publish an LSL outlet (pylsl)")
-    p.add_argument("--view", action="store_true", help="live 3D view (rerun)")
+    p.add_argument("--view", nargs="?", const="native", default=None, choices=("native", "web"),
+                   help="live 3D view (rerun): 'native' (default) opens the viewer's window (needs a display); "
+                        "'web' serves the web viewer over HTTP on port 9090 for a browser")
+    p.add_argument("--rrd", type=Path, default=None, metavar="FILE",
+                   help="save the 3D view as a rerun recording (.rrd) to open later with 'rerun FILE' (no display "
+                        "needed)")
+    p.add_argument("--view-port", type=argtypes.port, default=9876, metavar="PORT",
+                   help="TCP port of the viewer's gRPC server (default 9876)")
+    p.add_argument("--bind", default="127.0.0.1", metavar="HOST",
+                   help="address the servers this command starts (the rerun viewer) listen on: default 127.0.0.1, "
+                        "this machine only; 0.0.0.0 opens them to the network")
     p.add_argument("--gap", choices=("interpolate", "hold"), default="interpolate", help="how to fill dropped frames")
-    p.add_argument("--wait", type=float, default=5.0, help="seconds to wait for the port to appear at start")
-    p.add_argument("--idle-exit", type=float, default=None, metavar="S", help="stop after S seconds without frames")
+    p.add_argument("--wait", type=argtypes.non_negative, default=5.0, metavar="S",
+                   help="seconds to wait for a serial port or HID device to appear at start (0 = fail at once)")
+    p.add_argument("--idle-exit", type=argtypes.positive, default=None, metavar="S",
+                   help="stop after S seconds without frames")
     p.add_argument("--quiet", action="store_true", help="no status line")
     p.add_argument("--realtime", action="store_true",
                    help="run the capture loop with real-time scheduling (SCHED_FIFO; needs the privilege)")
@@ -109,6 +126,9 @@ def build_sinks(args: argparse.Namespace, extra_status=None) -> list:
     from poseaug_stream.stream.sinks.vmc import parse_host_port
 
     sinks = []
+    if args.view or args.rrd is not None:
+        # first: a viewer that fails to start then fails before any file is created
+        sinks.append(RerunSink(view=args.view, save_path=args.rrd, bind=args.bind, port=args.view_port))
     if args.record is not None:
         sinks.append(Recorder(args.record))
     if args.vmc is not None:
@@ -116,11 +136,25 @@ def build_sinks(args: argparse.Namespace, extra_status=None) -> list:
         sinks.append(VmcSink(host, port))
     if args.lsl:
         sinks.append(LslSink())
-    if args.view:
-        sinks.append(RerunSink())
     if not args.quiet:
         sinks.append(StatusLine(extra=extra_status))
     return sinks
+
+
+def check_devices(args: argparse.Namespace) -> None:
+    """Fail (or wait, see ``--wait``) before the model loads when the device is not there or not
+    ours to open: a typo in a port name costs milliseconds, not a model load."""
+    from poseaug_stream.stream.sources.hid.probe import check_hid_device
+    from poseaug_stream.stream.sources.hid.source import parse_vid_pid
+    from poseaug_stream.stream.sources.serial.probe import check_serial_port
+
+    def say(text: str) -> None:
+        print(f"stream: {text}", file=sys.stderr, flush=True)
+
+    if args.hid is not None:
+        check_hid_device(*parse_vid_pid(args.hid), wait_s=args.wait, on_wait=say)
+    for port in args.serial or ():
+        check_serial_port(port, wait_s=args.wait, on_wait=say)
 
 
 def _keyboard(pipeline) -> None:
@@ -145,6 +179,12 @@ def _stream(args: argparse.Namespace) -> int:
     if args.bvh is not None and args.record is None:
         raise InputError(None, "bvh", "--bvh exports the recording: pass --record too")
     source = build_source(args)
+    check_devices(args)
+    sinks = build_sinks(args)
+    for sink in sinks:
+        check = getattr(sink, "check", None)
+        if check is not None:
+            check()  # e.g. --view without a display: said now, not after the model load
     estimator = load_estimator(args.model)
     calibration = load_calibration(args.calibration) if args.calibration else None
     flow = None
@@ -156,7 +196,7 @@ def _stream(args: argparse.Namespace) -> int:
         print(f"calibration saved to {args.calibrate}", file=sys.stderr)
 
     config = PipelineConfig(gap_policy=args.gap, realtime=args.realtime)
-    pipeline = Pipeline(source, estimator, calibration=calibration, flow=flow, sinks=build_sinks(args), config=config,
+    pipeline = Pipeline(source, estimator, calibration=calibration, flow=flow, sinks=sinks, config=config,
                         on_calibrated=calibrated if flow else None)
     if sys.stdin is not None and sys.stdin.isatty():
         threading.Thread(target=_keyboard, args=(pipeline,), daemon=True).start()

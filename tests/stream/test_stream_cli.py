@@ -91,3 +91,64 @@ def test_bad_input_exits_with_code_2(tmp_path, capsys):
     assert main(["mock-device", "--replay", str(tmp_path / "missing.npz")]) == 2
     with pytest.raises(SystemExit):
         main(["stream"])  # a source is required
+
+
+_BAD_NUMBERS = [
+    (["stream", "--replay", "r.npz", "--speed", "-1"], "--speed", "must be >= 0, got -1"),
+    (["stream", "--replay", "r.npz", "--seconds", "0"], "--seconds", "must be > 0, got 0"),
+    (["stream", "--replay", "r.npz", "--seconds", "nan"], "--seconds", "must be > 0, got nan"),
+    (["stream", "--replay", "r.npz", "--idle-exit", "-2"], "--idle-exit", "must be > 0, got -2"),
+    (["stream", "--serial", "/dev/null", "--wait", "-1"], "--wait", "must be >= 0, got -1"),
+    (["stream", "--serial", "/dev/null", "--baud", "0"], "--baud", "must be >= 1, got 0"),
+    (["stream", "--serial", "/dev/null", "--baud", "fast"], "--baud", "expected an integer, got 'fast'"),
+    (["stream", "--replay", "r.npz", "--view-port", "70000"], "--view-port", "must be in [1, 65535], got 70000"),
+    (["mock-device", "--replay", "r.npz", "--speed", "0"], "--speed", "must be > 0, got 0"),
+    (["mock-device", "--replay", "r.npz", "--rate", "5000"], "--rate", "must be in (0, 1000], got 5000"),
+    (["mock-device", "--replay", "r.npz", "--loops", "-1"], "--loops", "must be >= 0, got -1"),
+    (["mock-device", "--replay", "r.npz", "--seconds", "-1"], "--seconds", "must be > 0, got -1"),
+    (["mock-device", "--replay", "r.npz", "--drop", "1.5"], "--drop", "must be in [0, 1), got 1.5"),
+    (["mock-device", "--replay", "r.npz", "--corrupt", "nan"], "--corrupt", "must be in [0, 1), got nan"),
+    (["mock-device", "--replay", "r.npz", "--jitter-ms", "-3"], "--jitter-ms", "must be >= 0, got -3"),
+    (["mock-device", "--replay", "r.npz", "--disconnect-at", "-1"], "--disconnect-at", "must be >= 0, got -1"),
+    (["mock-device", "--replay", "r.npz", "--disconnect-for", "0"], "--disconnect-for", "must be > 0, got 0"),
+    (["mock-device", "--replay", "r.npz", "--clock-drift-ppm", "nan"], "--clock-drift-ppm",
+     "must be in [-100000, 100000], got nan"),
+    (["mock-device", "--replay", "r.npz", "--status-every", "-1"], "--status-every", "must be >= 0, got -1"),
+    (["mock-device", "--replay", "r.npz", "--start-seq", "70000"], "--start-seq", "must be in [0, 65535], got 70000"),
+    (["bench", "onnx", "--model", "m.onnx", "--warmup", "-1"], "--warmup", "must be >= 0, got -1"),
+    (["bench", "onnx", "--model", "m.onnx", "--frames", "0"], "--frames", "must be >= 1, got 0"),
+    (["bench", "onnx", "--model", "m.onnx", "--threads", "0"], "--threads", "must be >= 1, got 0"),
+]
+
+
+@pytest.mark.parametrize("argv, option, reason", _BAD_NUMBERS, ids=[f"{a[0]}{o}" for a, o, _ in _BAD_NUMBERS])
+def test_bad_numeric_options_are_one_line_usage_errors(argv, option, reason, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "Traceback" not in err and err.startswith("usage: poseaug ")
+    assert err.strip().splitlines()[-1].endswith(f"error: argument {option}: {reason}")
+
+
+def _subcommand(parser, *names):
+    import argparse
+
+    for name in names:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parser = sub.choices[name]
+    return parser
+
+
+@pytest.mark.parametrize("names", [("stream",), ("mock-device",), ("bench", "onnx")], ids=" ".join)
+def test_every_option_has_help(names):
+    from poseaug_stream.cli import build_parser
+
+    p = _subcommand(build_parser(), *names)
+    missing = [a.option_strings[-1] for a in p._actions if a.option_strings and not a.help]
+    assert missing == []
+
+
+def test_mock_device_rate_limit_matches_the_device():
+    from poseaug_stream.stream.mock import cli, device
+
+    assert cli.MAX_RATE_HZ == device.MAX_RATE_HZ

@@ -9,6 +9,8 @@ frame in N to keep a slow viewer from holding up the loop (rerun buffers asynchr
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from poseaug_stream.body.kinematics import forward_kinematics
@@ -16,6 +18,12 @@ from poseaug_stream.body.skeleton import PARENTS, Skeleton, load_skeleton
 from poseaug_stream.errors import MissingExtraError
 from poseaug_stream.imu.sites import load_sites
 from poseaug_stream.stream.sinks.base import Sink
+from poseaug_stream.stream.sinks.rerun_viewer import (DEFAULT_PORT, DEFAULT_WEB_PORT, MODES, ViewerProcess,
+                                                      check_viewer, start_viewer)
+
+log = logging.getLogger(__name__)
+# How long closing waits for the viewer to take what was logged (a live view loses at most this).
+FLUSH_TIMEOUT_S = 2.0
 
 _BONES = [(PARENTS[j], j) for j in range(1, 24)]
 
@@ -29,35 +37,61 @@ def _rerun():
 
 
 class RerunSink(Sink):
-    """Logs poses to rerun. ``spawn`` starts a viewer; ``save_path`` writes an .rrd instead;
-    ``recording`` (an ``rr.RecordingStream``) uses a caller's stream (tests: memory)."""
+    """Logs poses to rerun: to a viewer started for it (``view="native"`` window or ``"web"``
+    server, see :mod:`.rerun_viewer`, bound to ``bind``), to an ``.rrd`` file (``save_path``), or
+    both; ``recording`` (an ``rr.RecordingStream``) uses a caller's stream instead (tests: memory)."""
 
     name = "rerun"
 
-    def __init__(self, app_id: str = "poseaug_stream", spawn: bool = True, save_path: str | None = None,
-                 every: int = 1, skeleton: Skeleton | None = None, recording=None):
+    def __init__(self, app_id: str = "poseaug_stream", view: str | None = "native", save_path: str | None = None,
+                 bind: str = "127.0.0.1", port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_PORT, every: int = 1,
+                 skeleton: Skeleton | None = None, recording=None):
         super().__init__()
-        self.app_id, self.spawn, self.save_path = app_id, spawn, save_path
+        if view is not None and view not in MODES:
+            raise ValueError(f"view must be one of {MODES} or None, got {view!r}")
+        self.app_id, self.view, self.save_path = app_id, view, save_path
+        self.bind_host, self.port, self.web_port = bind, int(port), int(web_port)
         self.every = max(1, int(every))
         self.skeleton = skeleton or load_skeleton("neutral")
         self._rec = recording
         self._count = 0
         self._joints = [s.joint for s in load_sites()]
+        self.viewer: ViewerProcess | None = None
         self.frames_logged = 0
+
+    def check(self) -> None:
+        """What can fail before a capture starts (no rerun-sdk, no display, no viewer binary):
+        raises at once, so a command can call it before loading a model or opening a device."""
+        _rerun()
+        if self.view is not None and self._rec is None:
+            check_viewer(self.view, self.port)
 
     def _open(self) -> None:
         rr = _rerun()
         if self._rec is None:
-            self._rec = rr.RecordingStream(self.app_id)
+            rec = rr.RecordingStream(self.app_id)
+            sinks = []
             if self.save_path:
-                self._rec.save(self.save_path)
-            elif self.spawn:
-                self._rec.spawn()
+                sinks.append(rr.FileSink(str(self.save_path)))
+            if self.view is not None:
+                self.viewer = start_viewer(self.view, self.bind_host, self.port, self.web_port)
+                sinks.append(rr.GrpcSink(self.viewer.url))
+            if sinks:
+                rec.set_sinks(*sinks)
+            self._rec = rec
         self._rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
 
     def _close(self) -> None:
-        if self._rec is not None:
-            self._rec.flush()
+        try:
+            if self._rec is not None:
+                # a viewer closed by the user (or never reached) must not turn the end of a capture
+                # into a traceback: what was logged to it is lost, the .rrd file is complete
+                self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
+            log.warning("rerun: the viewer did not take the last frames: %s", str(exc).splitlines()[0])
+        finally:
+            if self.viewer is not None:
+                self.viewer.close()
 
     def _write(self, out) -> None:
         self._count += 1
