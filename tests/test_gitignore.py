@@ -1,4 +1,4 @@
-"""What the commands write by default, and where the README's examples write, is ignored by git:
+"""What the commands write by default, and where the examples of the README and docs/ write, is ignored by git:
 a newcomer who follows the README does not end up with model files and recordings to commit."""
 
 from __future__ import annotations
@@ -26,7 +26,9 @@ def _ignored(paths: list[str]) -> set[str]:
 
 
 def _readme_outputs() -> list[str]:
-    text = (REPO_ROOT / "README.md").read_text(encoding="utf-8")
+    """Output paths in the shell examples of README.md and docs/*.md."""
+    docs = [REPO_ROOT / "README.md", *sorted((REPO_ROOT / "docs").glob("*.md"))]
+    text = "\n".join(p.read_text(encoding="utf-8") for p in docs)
     out = []
     for block in re.findall(r"```bash\n(.*?)```", text, flags=re.S):
         words = block.split()
@@ -48,8 +50,8 @@ def _option(parser: argparse.ArgumentParser, *path_and_option: str) -> argparse.
 
 def test_readme_example_outputs_are_ignored():
     outputs = _readme_outputs()
-    # The README's examples do write models, datasets, recordings and reports at the top.
-    assert {"runs/tp", "data/bandai", "walk.npz", "model.onnx", "out.npz", "stats.json"} <= set(outputs)
+    # The examples do write models, datasets, recordings and reports at the top.
+    assert {"runs/tp", "data/bandai", "walk.npz", "model.onnx", "out.npz", "stats.json", "cal.json"} <= set(outputs)
     # A folder is checked through a file inside it (git matches "dir/" patterns on paths below it).
     probes = {p: (p if "." in p.rsplit("/", 1)[-1] else f"{p}/model.pt") for p in outputs}
     assert sorted(p for p, probe in probes.items() if probe not in _ignored(list(probes.values()))) == []
