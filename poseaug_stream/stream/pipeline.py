@@ -9,6 +9,20 @@ it: latency is from the host read that completed the frame's bytes to after the 
 
 The estimator object carries the model's recurrent state (its weights are immutable); the
 calibration is an immutable value the state points to (a heading reset swaps it).
+
+Whatever a device sends, each frame ends in exactly one counter, so the stats JSON satisfies
+(for our protocol's sources: serial, HID, replay; see :data:`IDENTITY_TERMS`)::
+
+    frames_seen = frames + bad_samples + late_samples + layout_errors + other_frames
+                  + commands_ignored + malformed + duplicates + version_errors
+                  + crc_errors + cobs_errors + length_errors + frames_pending
+
+``frames_seen`` is every frame-sized chunk the decoders saw; the first seven terms are what the
+pipeline did with the frames delivered to it, the rest what the decoders dropped (duplicates:
+both levels) or a replay has not released yet. ``unaccounted`` in the JSON is the difference (0).
+``dropped`` is not a term: it counts sequence numbers that never arrived intact (a frame lost to
+a CRC error is both a ``crc_errors`` and a ``dropped``); malformed frames, commands and other
+device frames carry real sequence numbers and are accounted in sequence, so they are not drops.
 """
 
 from __future__ import annotations
@@ -26,12 +40,26 @@ from poseaug_stream.body.rotations import quat_wxyz_to_matrix
 from poseaug_stream.stream.calibration import ROOT_SITE, Calibration, CalibrationFlow, identity_calibration
 from poseaug_stream.stream.inference import PoseEstimator, PoseFrame, model_input
 from poseaug_stream.errors import InputError
-from poseaug_stream.stream.protocol.messages import SENSOR_SITES, SITE_IDS, Command, ImuSample
+from poseaug_stream.stream.protocol.messages import SENSOR_SITES, Command, ImuSample, MalformedFrame, site_id_of
+from poseaug_stream.stream.sample_check import unusable_quaternions
 from poseaug_stream.stream.sinks.base import Sink
 from poseaug_stream.stream.sources.base import Arrival, Source
 from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, SequenceAccounting, fill_samples, missing_samples
 
 log = logging.getLogger(__name__)
+
+#: Keys of :meth:`Pipeline.stats_json` that add up to ``frames_seen`` (module docstring).
+IDENTITY_TERMS = ("frames", "bad_samples", "late_samples", "layout_errors", "other_frames", "commands_ignored",
+                  "malformed", "duplicates", "version_errors", "crc_errors", "cobs_errors", "length_errors",
+                  "frames_pending")
+
+
+def unaccounted_frames(stats: dict) -> int | None:
+    """``frames_seen`` minus the :data:`IDENTITY_TERMS` of a stats JSON (0 when every frame is
+    accounted for); None for sources whose decoders do not count frames seen (adapters)."""
+    if stats.get("frames_seen") is None:
+        return None
+    return int(stats["frames_seen"]) - sum(int(stats[k]) for k in IDENTITY_TERMS)
 
 
 @dataclass(frozen=True)
@@ -132,16 +160,28 @@ class LatencyHistogram:
 
 @dataclass
 class StreamStats:
-    """Counters of a run. ``frames``: IMU frames received (calibration included); ``poses``:
-    outputs produced; ``dropped``: frames missing from the device's sequence, across reconnects
-    (received + dropped = sent); ``filled``: samples synthesised for gaps; ``unfilled_gaps``:
-    gaps longer than ``max_fill``; ``layout_errors``: samples whose sites did not match."""
+    """Counters of a run. ``frames``: IMU frames used (calibration included); ``poses``:
+    outputs produced; ``filled``: samples synthesised for gaps; ``unfilled_gaps``: gaps longer
+    than ``max_fill``. Frames not used: ``layout_errors`` (samples whose sites did not match),
+    ``bad_samples`` (a quaternion that is no orientation, e.g. all zero before the sensor's
+    fusion starts; per site in ``bad_quaternions``; the sample counts as missing and its slot is
+    filled), ``late_samples`` (not after the previous sample in device time: a recurrent model
+    cannot go back), ``other_frames`` (device_info, status, ack, unknown types),
+    ``commands_ignored`` (command-type frames: our own echoed by a loop-back port, or a device
+    breaking the protocol), ``malformed`` (per ``"message.field"`` in ``malformed_by_field``)."""
 
     frames: int = 0
     poses: int = 0
     filled: int = 0
     unfilled_gaps: int = 0
     layout_errors: int = 0
+    bad_samples: int = 0
+    bad_quaternions: dict[str, int] = field(default_factory=dict)
+    late_samples: int = 0
+    other_frames: int = 0
+    commands_ignored: int = 0
+    malformed: int = 0
+    malformed_by_field: dict[str, int] = field(default_factory=dict)
     sink_errors: dict[str, int] = field(default_factory=dict)
     heading_resets: int = 0
     started_s: float = field(default_factory=time.perf_counter)
@@ -165,6 +205,7 @@ class PipelineState:
     calibration: Calibration | None = None
     flow: CalibrationFlow | None = None
     last_sample: ImuSample | None = None
+    last_time_us: int | None = None  # device time of the last sample used (calibration included)
     stats: StreamStats = field(default_factory=StreamStats)
     order_cache: dict[bytes, np.ndarray | None] = field(default_factory=dict)
 
@@ -224,17 +265,35 @@ class Pipeline:
     def process(self, arrival: Arrival) -> list[PoseOutput]:
         """One frame in -> the outputs it produces (none, one, or a gap fill and one)."""
         st = self.state
+        stats = st.stats
         frame = arrival.frame
-        if isinstance(frame, Command):
-            return []  # our own commands echoed by a loop-back port, not device frames
+        # Every frame with a valid CRC carries a real seq of its sender: account it first (a
+        # duplicate ends here), so that frames the loop does not use are never counted as drops.
         t_us = st.accounting.observe(frame.seq, frame.timestamp_us, arrival.link, self._rate())
-        if t_us is None or not isinstance(frame, ImuSample):
+        if t_us is None:
+            return []
+        if isinstance(frame, MalformedFrame):  # counted and logged by the source's decoder
+            stats.malformed += 1
+            stats.malformed_by_field[frame.key] = stats.malformed_by_field.get(frame.key, 0) + 1
+            return []
+        if isinstance(frame, Command):
+            stats.commands_ignored += 1
+            return []
+        if not isinstance(frame, ImuSample):
+            stats.other_frames += 1
             return []
         sample = self._in_site_order(frame)
         if sample is None:
             return []
+        bad = unusable_quaternions(sample.quat_wxyz)
+        if bad.any():
+            self._count_bad_sample(bad)
+            return []  # a missing sample: the next good one fills its slot (gap policy)
+        if st.last_time_us is not None and t_us <= st.last_time_us:
+            stats.late_samples += 1
+            return []
+        st.last_time_us = t_us
         sample.time_us = t_us
-        stats = st.stats
         stats.frames += 1
         stats.first_frame_s = stats.first_frame_s or arrival.arrival_s
         stats.last_frame_s = arrival.arrival_s
@@ -296,13 +355,24 @@ class Pipeline:
                     self._sink_warned.add(sink.name)
                     log.warning("sink %s failed (%s); counting further errors", sink.name, exc)
 
+    def _count_bad_sample(self, bad: np.ndarray) -> None:
+        stats = self.state.stats
+        if stats.bad_samples == 0:
+            log.warning("sample with an unusable quaternion (zero or far from unit norm) at %s: treated as "
+                        "missing; counting further ones", [s for s, b in zip(self.sites, bad) if b])
+        stats.bad_samples += 1
+        for site, b in zip(self.sites, bad):
+            if b:
+                stats.bad_quaternions[site] = stats.bad_quaternions.get(site, 0) + 1
+
     def _in_site_order(self, sample: ImuSample) -> ImuSample | None:
         key = bytes(np.asarray(sample.site_ids, np.uint8))
         cache = self.state.order_cache
         if key not in cache:
             ids = list(key)
-            want = [SITE_IDS[s] for s in self.sites]
-            cache[key] = np.array([ids.index(w) for w in want]) if sorted(ids) == sorted(want) else None
+            want = [site_id_of(s) for s in self.sites]
+            match = None not in want and sorted(ids) == sorted(want)
+            cache[key] = np.array([ids.index(w) for w in want]) if match else None
             if cache[key] is None:
                 log.error("samples carry sites %s, expected %s: skipping them", ids, want)
         order = cache[key]
@@ -401,15 +471,20 @@ class Pipeline:
         def ms(v):
             return None if v is None else round(v * 1e3, 4)
 
-        return {
+        out = {
             "frames": s.frames, "poses": s.poses, "dropped": acc.dropped, "seq_gaps": acc.stats.seq_gaps,
-            "duplicates": acc.stats.duplicates, "out_of_order": acc.stats.out_of_order,
+            "duplicates": src.duplicates + acc.stats.duplicates, "out_of_order": acc.stats.out_of_order,
             "device_restarts": acc.device_restarts, "long_gaps": acc.long_gaps, "filled": s.filled,
             "unfilled_gaps": s.unfilled_gaps,
             "crc_errors": src.crc_errors, "cobs_errors": src.cobs_errors, "length_errors": src.length_errors,
             "bad_reports": src.bad_reports, "torn_frames": src.torn_frames, "reconnects": src.reconnects,
             "disconnects": src.disconnects,
             "disconnected_s": round(src.disconnected_s, 4), "layout_errors": s.layout_errors,
+            "frames_seen": src.frames_seen if self.source.info.protocol == "poseaug" else None,
+            "bad_samples": s.bad_samples, "bad_quaternions": dict(s.bad_quaternions), "late_samples": s.late_samples,
+            "other_frames": s.other_frames, "commands_ignored": s.commands_ignored, "malformed": s.malformed,
+            "malformed_by_field": dict(s.malformed_by_field), "version_errors": src.version_errors,
+            "frames_pending": src.frames_pending,
             "latency_p50_ms": ms(lat.percentile(50)), "latency_p99_ms": ms(lat.percentile(99)),
             "latency_mean_ms": ms(lat.total / lat.count) if lat.count else None, "latency_max_ms": ms(lat.max or None),
             "latency_frames": lat.count, "rate_hz": s.rate_hz(),
@@ -420,3 +495,5 @@ class Pipeline:
             "estimator": getattr(self.estimator, "name", None), "scheduling": self.scheduling,
             "source": {**self.source.info.as_json(), **{k: v for k, v in src.as_dict().items() if k != "outages"}},
         }
+        out["unaccounted"] = unaccounted_frames(out)
+        return out

@@ -77,9 +77,11 @@ class Arrival:
 class SourceStats:
     """Counters of a source, summed over all its connections.
 
-    Byte level (from the protocol decoders): ``bytes_in``, ``frames``, ``crc_errors``,
-    ``cobs_errors``, ``length_errors``, ``resyncs``, ``malformed``, ``version_errors``,
-    ``bad_reports`` (HID), ``torn_frames`` (a partial frame cut off by a lost link). Link level:
+    Byte level (from the protocol decoders): ``bytes_in``, ``frames_seen`` (every frame-sized
+    chunk), ``frames`` (valid ones delivered), ``crc_errors``, ``cobs_errors``, ``length_errors``,
+    ``resyncs``, ``malformed``, ``version_errors``, ``duplicates`` (dropped by the decoder),
+    ``bad_reports`` (HID), ``torn_frames`` (a partial frame cut off by a lost link),
+    ``frames_pending`` (decoded but not yet handed out: a replay stopped early). Link level:
     ``connects`` (successful opens), ``reconnects`` (opens after a lost link), ``disconnects``
     (links lost), ``open_failures``, ``disconnected_s`` (total outage time), ``outages``
     ((lost_at, back_at) host times of the last outages, at most 32 kept). Commands:
@@ -87,6 +89,7 @@ class SourceStats:
     """
 
     bytes_in: int = 0
+    frames_seen: int = 0
     frames: int = 0
     crc_errors: int = 0
     cobs_errors: int = 0
@@ -94,8 +97,10 @@ class SourceStats:
     resyncs: int = 0
     malformed: int = 0
     version_errors: int = 0
+    duplicates: int = 0
     bad_reports: int = 0
     torn_frames: int = 0
+    frames_pending: int = 0
     connects: int = 0
     reconnects: int = 0
     disconnects: int = 0

@@ -3,20 +3,25 @@
 ``ReplaySource.from_imu(imu)`` encodes a sensor-frame ImuSequence with the protocol encoder
 (as the mock device does) and ``from_bytes(raw)`` takes a recorded byte stream (``out.raw``
 of a recording, a capture); both are decoded by :class:`StreamDecoder` up front and released
-at ``speed`` times their device-clock rate (``speed=0``: as fast as they are read). For
+at ``speed`` times their device-clock rate (``speed=0``: as fast as they are read). Malformed
+frames are released too (as :class:`MalformedFrame`, for the pipeline's sequence accounting);
+an out-of-range ``device_info`` is one of them, so the rate comes from the first good one. For
 programs and tests that want the live path without a pty; the mock device is the real thing.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
 from poseaug_stream.imu.record import ImuSequence
 from poseaug_stream.stream.protocol.capture import encode_imu_sequence
 from poseaug_stream.stream.protocol.decoder import StreamDecoder
-from poseaug_stream.stream.protocol.messages import DeviceInfo, ImuSample, site_name
+from poseaug_stream.stream.protocol.messages import DeviceInfo, ImuSample, MalformedFrame, site_name
 from poseaug_stream.stream.sources.base import Arrival, Source, SourceInfo, SourceStats
+
+log = logging.getLogger(__name__)
 
 
 class ReplaySource(Source):
@@ -27,9 +32,12 @@ class ReplaySource(Source):
         super().__init__()
         if speed < 0:
             raise ValueError("speed must be >= 0")
-        dec = StreamDecoder()
+        dec = StreamDecoder(yield_malformed=True)
         self._frames = dec.feed(bytes(wire))
         self._decoder_stats = dec.stats
+        for key, count in dec.stats.malformed_by_field.items():
+            first = next(f for f in self._frames if isinstance(f, MalformedFrame) and f.key == key)
+            log.warning("replay:%s: %d malformed frame(s) dropped, first: %s", name, count, first.reason)
         first = next((f for f in self._frames if isinstance(f, ImuSample)), None)
         info = next((f for f in self._frames if isinstance(f, DeviceInfo)), None)
         if sites is None:
@@ -63,9 +71,11 @@ class ReplaySource(Source):
     @property
     def stats(self) -> SourceStats:
         d = self._decoder_stats
-        return SourceStats(bytes_in=d.bytes_in, frames=d.frames, crc_errors=d.crc_errors, cobs_errors=d.cobs_errors,
-                           length_errors=d.length_errors, resyncs=d.resyncs, malformed=d.malformed,
-                           version_errors=d.version_errors, connects=1 if self.is_connected or self._i else 0)
+        return SourceStats(bytes_in=d.bytes_in, frames_seen=d.frames_seen, frames=d.frames, crc_errors=d.crc_errors,
+                           cobs_errors=d.cobs_errors, length_errors=d.length_errors, resyncs=d.resyncs,
+                           malformed=d.malformed, version_errors=d.version_errors, duplicates=d.duplicates,
+                           frames_pending=len(self._frames) - self._i,
+                           connects=1 if self.is_connected or self._i else 0)
 
     @property
     def exhausted(self) -> bool:
