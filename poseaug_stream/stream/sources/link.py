@@ -7,11 +7,18 @@ never sees an exception. Each connection gets a fresh decoder (no half frame sur
 while the pipeline's sequence accounting, which spans connections, counts the frames the outage
 cost. On every (re)connection our protocol's device is sent ``cmd_get_info`` and ``cmd_start``
 (idempotent, resent after 200 ms without an ack).
+
+A link whose far end closed (a pty whose master went away gives EIO: the mock or virtual device
+finished its file) is reported as "device finished" at INFO level, not as a lost link: the source
+still reopens it, so a device that comes back is picked up. Malformed frames are passed on (as
+:class:`MalformedFrame`) for sequence accounting and logged once per kind; a rejected
+``device_info`` leaves the last good description in place.
 """
 
 from __future__ import annotations
 
 import abc
+import errno
 import logging
 import time
 from dataclasses import dataclass, replace
@@ -19,7 +26,7 @@ from dataclasses import dataclass, replace
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.adapters import Bno08xRvcDecoder, WitMotionDecoder
 from poseaug_stream.stream.protocol.decoder import StreamDecoder
-from poseaug_stream.stream.protocol.messages import DeviceInfo, MsgType, site_name
+from poseaug_stream.stream.protocol.messages import DeviceInfo, MalformedFrame, MsgType, site_name
 from poseaug_stream.stream.sources.base import Arrival, Source, SourceInfo, SourceStats
 from poseaug_stream.stream.sources.commands import CommandChannel
 
@@ -27,12 +34,26 @@ log = logging.getLogger(__name__)
 
 #: Byte protocols a link can carry: ours, or a commodity sensor's (one sensor per link).
 PROTOCOLS = ("poseaug", "bno08x_rvc", "witmotion")
-_DECODER_COUNTERS = ("bytes_in", "frames", "crc_errors", "cobs_errors", "length_errors", "resyncs", "malformed",
-                     "version_errors")
+_DECODER_COUNTERS = ("bytes_in", "frames_seen", "frames", "crc_errors", "cobs_errors", "length_errors", "resyncs",
+                     "malformed", "version_errors", "duplicates")
 
 
 class LinkLost(Exception):
     """The link failed; the source closes it and reconnects (never escapes :meth:`Source.read`)."""
+
+
+def far_end_closed(exc: BaseException) -> bool:
+    """True when ``exc`` (or what caused it) is EIO: on a pty, the far end closed its side.
+
+    pyserial wraps the OSError in a SerialException that keeps only its text, hence the text test.
+    """
+    seen = 0
+    while exc is not None and seen < 8:
+        if getattr(exc, "errno", None) == errno.EIO or f"[Errno {errno.EIO}]" in str(exc):
+            return True
+        exc = exc.__cause__ or exc.__context__
+        seen += 1
+    return False
 
 
 @dataclass(frozen=True)
@@ -72,7 +93,7 @@ class _AdapterDecoder:
 def make_decoder(protocol: str, site_id: int = 0):
     """A fresh byte decoder for ``protocol`` (see :data:`PROTOCOLS`)."""
     if protocol == "poseaug":
-        return StreamDecoder()
+        return StreamDecoder(yield_malformed=True)
     if protocol == "bno08x_rvc":
         return _AdapterDecoder(Bno08xRvcDecoder(site_id))
     if protocol == "witmotion":
@@ -110,6 +131,7 @@ class LinkSource(Source):
         self._backoff = reconnect.initial_s
         self.commands = CommandChannel(self._write_or_lose)
         self.device_info: DeviceInfo | None = None
+        self._malformed_logged: set[str] = set()
 
     # -- what subclasses implement ------------------------------------------------------------
 
@@ -175,7 +197,7 @@ class LinkSource(Source):
         try:
             data = self._link_read(timeout_s)
         except LinkLost as exc:
-            self._lose(str(exc))
+            self._lose(str(exc), finished=far_end_closed(exc))
             return []
         if not data:
             self._poll_commands()
@@ -188,6 +210,8 @@ class LinkSource(Source):
         for f in frames:
             if isinstance(f, DeviceInfo):
                 self._on_device_info(f)
+            elif isinstance(f, MalformedFrame):
+                self._on_malformed(f)
             self.commands.on_frame(f)
             out.append(Arrival(f, arrival, self._link_no))
         self._poll_commands()
@@ -233,7 +257,9 @@ class LinkSource(Source):
             self._next_retry = time.perf_counter() + self._backoff
             self._backoff = min(self.reconnect.max_s, self._backoff * self.reconnect.factor)
 
-    def _lose(self, reason: str) -> None:
+    def _lose(self, reason: str, finished: bool = False) -> None:
+        """Close a failed link and schedule its reopening. ``finished``: the far end closed it
+        (EIO), which is how every replay of a mock device ends, so it is not worth a warning."""
         if not self._up:
             return
         if getattr(self._decoder, "pending_bytes", 0):
@@ -245,7 +271,11 @@ class LinkSource(Source):
         self._stats.disconnects += 1
         self._lost_at = time.perf_counter()
         self._next_retry = self._lost_at + self._backoff
-        log.warning("%s: link lost (%s); reconnecting", self._info.name, reason)
+        if finished:
+            log.info("%s: device finished (the far end closed the link: %s); reopening if it comes back",
+                     self._info.name, reason)
+        else:
+            log.warning("%s: link lost (%s); reconnecting", self._info.name, reason)
 
     def _fold_decoder(self) -> None:
         for k, v in _decoder_counters(self._decoder).items():
@@ -263,6 +293,14 @@ class LinkSource(Source):
     def _poll_commands(self) -> None:
         if self._up:
             self.commands.poll()
+
+    def _on_malformed(self, frame: MalformedFrame) -> None:
+        # Counted by the decoder; logged once per kind so a hostile device cannot flood the log.
+        if frame.key in self._malformed_logged:
+            return
+        self._malformed_logged.add(frame.key)
+        keep = " (keeping the last good device description)" if frame.msg_type == MsgType.DEVICE_INFO else ""
+        log.warning("%s: malformed frame dropped: %s%s; counting further ones", self._info.name, frame.reason, keep)
 
     def _on_device_info(self, info: DeviceInfo) -> None:
         self.device_info = info
