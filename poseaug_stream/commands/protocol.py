@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from poseaug_stream.errors import InputError
@@ -91,6 +92,13 @@ def decode_summary(path: Path, hid: bool = False, streaming: bool = False) -> di
 
 def _decode(args: argparse.Namespace) -> int:
     info = decode_summary(args.file, hid=args.hid, streaming=args.streaming)
+    # An empty capture is a result, not an error (rc 0: scripts decoding many files keep going),
+    # but it is never silent: one line on stderr, apart from the --json output on stdout.
+    if info["bytes"] == 0:
+        print(f"poseaug: note: {info['file']}: empty file (0 bytes), no frames", file=sys.stderr)
+    elif info["frames"] == 0:
+        print(f"poseaug: note: {info['file']}: no valid frame in {info['bytes']} bytes "
+              f"({info['frames_seen']} chunks rejected)", file=sys.stderr)
     if args.json:
         print(json.dumps(info))
         return 0

@@ -113,3 +113,25 @@ def test_registered_in_the_cli():
 
     assert "poseaug_stream.commands.protocol" in cli.COMMAND_MODULES
     assert framing.MAX_WIRE_LEN == 256
+
+
+@pytest.mark.parametrize("streaming", [False, True])
+def test_decode_says_when_a_capture_is_empty_or_holds_no_frame(tmp_path, capsys, streaming):
+    """rc 0 (an empty capture is a result, and scripts decoding many keep going) with one line on stderr."""
+    extra = ["--streaming"] if streaming else []
+    empty = tmp_path / "empty.bin"
+    empty.write_bytes(b"")
+    assert run(["protocol", "decode", str(empty), "--json", *extra]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["frames"] == 0
+    assert err.strip() == f"poseaug: note: {empty}: empty file (0 bytes), no frames"
+    junk = tmp_path / "junk.bin"
+    junk.write_bytes(b"\x05\x01\x02\x03\x04\x00" * 10)
+    assert run(["protocol", "decode", str(junk), *extra]) == 0
+    out, err = capsys.readouterr()
+    assert "60 bytes, 0 frames" in out
+    assert err.strip() == f"poseaug: note: {junk}: no valid frame in 60 bytes (10 chunks rejected)"
+    good = tmp_path / "good.bin"
+    good.write_bytes(synthetic_imu(3).wire())
+    assert run(["protocol", "decode", str(good), *extra]) == 0
+    assert capsys.readouterr().err == ""
