@@ -11,22 +11,26 @@ def register(groups) -> None:
     p = g.add_parser("export", help="write a motion as BVH (SMPL skeleton) for Blender/MotionBuilder",
                      description="Write any motion file (ours, AMASS, DIP, BVH) as a BVH of the SMPL-24 "
                      "skeleton: T-pose rest facing +Z, Y up, floor at y = 0, ZXY Euler channels.")
-    p.add_argument("file", type=Path)
-    p.add_argument("-o", "--output", required=True, type=Path)
+    p.add_argument("file", type=Path, help="motion file: ours (.npz), AMASS .npz, DIP-IMU .pkl or BVH")
+    p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
     p.add_argument("--unit", choices=("cm", "m", "mm"), default="cm", help="length unit of the BVH (default cm)")
     p.set_defaults(func=_export)
 
     plot = groups.group("plot", "plots (PNG)")
     p = plot.add_parser("motion", help="skeleton of a motion at a few frames; BVH: over the source skeleton",
-                        description="Front and side views of the SMPL skeleton at a few frames. For a BVH file "
-                        "the clip is retargeted and drawn over the source skeleton (grey), which shows "
-                        "retargeting errors at a glance.")
+                        description="Front and side views of the SMPL skeleton at a few frames, in metres, "
+                        "Y up, the floor at y = 0. For a BVH file the clip is retargeted and drawn over the source "
+                        "skeleton (grey), which shows retargeting errors at a glance: bone directions are "
+                        "matched, bone lengths stay SMPL's. A motion whose translation starts at 0 (a model's "
+                        "output) is drawn standing on the floor.")
     p.add_argument("file", type=Path, help="a BVH file or any motion file")
-    p.add_argument("-o", "--output", required=True, type=Path)
-    p.add_argument("--frames", type=int, nargs="+", default=None, help="frame indices (default: spread over the clip)")
-    p.add_argument("--count", type=int, default=4, help="number of frames when --frames is not given")
-    p.add_argument("--mapping", type=Path, default=None, help="BVH joint mapping file (TOML/JSON)")
-    p.add_argument("--unit", choices=("m", "cm", "mm", "in", "ft", "cmu"), default=None, help="BVH length unit")
+    p.add_argument("-o", "--output", required=True, type=Path, help="PNG to write")
+    p.add_argument("--frames", type=int, nargs="+", default=None,
+                   help="frame indices, 0-based at the file's own frame rate (default: --count spread over the clip)")
+    p.add_argument("--count", type=int, default=4, help="number of frames drawn when --frames is not given (default 4)")
+    p.add_argument("--mapping", type=Path, default=None, help="BVH joint mapping file (TOML/JSON); default: detect")
+    p.add_argument("--unit", choices=("m", "cm", "mm", "in", "ft", "cmu"), default=None,
+                   help="BVH length unit (default: detected from the leg length)")
     p.set_defaults(func=_plot)
 
 

@@ -13,19 +13,19 @@ def register(groups) -> None:
     p = g.add_parser("generate", help="procedural SMPL-24 motion (no dataset needed)")
     p.add_argument("--kind", required=True, help="motion kind, see 'poseaug motion kinds'")
     p.add_argument("--seconds", type=float, default=10.0, help="duration in seconds")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same motion (default 0)")
     p.add_argument("--speed", type=float, default=1.0, help="tempo multiplier (1 = typical adult)")
     p.add_argument("--stride", type=float, default=None, help="stride length in metres (locomotion kinds)")
     p.add_argument("--height", type=float, default=None, help="body height in metres (default SMPL mean 1.70)")
-    p.add_argument("--fps", type=float, default=60.0)
-    p.add_argument("-o", "--output", required=True, type=Path)
+    p.add_argument("--fps", type=float, default=60.0, help="frame rate in Hz (default 60)")
+    p.add_argument("-o", "--output", required=True, type=Path, help="motion file to write (.npz)")
     p.set_defaults(func=_generate)
 
     p = g.add_parser("kinds", help="list the generated motion kinds")
     p.set_defaults(func=_kinds)
 
     p = g.add_parser("info", help="frames, fps, duration, joints and source of a motion file")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help="motion file written by poseaug (.npz; import other formats first)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_info)
 
@@ -33,9 +33,9 @@ def register(groups) -> None:
                      description="Import a motion file. BVH files are retargeted onto the SMPL-24 body "
                      "(built-in mappings: CMU cgspeed, Bandai Namco, SMPL; name heuristics for Mixamo-style "
                      "rigs; --mapping for anything else).")
-    p.add_argument("file", type=Path)
-    p.add_argument("-o", "--output", required=True, type=Path)
-    p.add_argument("--fps", type=float, default=60.0, help="output frame rate (resampled)")
+    p.add_argument("file", type=Path, help="AMASS .npz, DIP-IMU .pkl or .bvh file to import")
+    p.add_argument("-o", "--output", required=True, type=Path, help="motion file to write (.npz)")
+    p.add_argument("--fps", type=float, default=60.0, help="output frame rate in Hz, resampled (default 60)")
     b = p.add_argument_group("BVH options")
     b.add_argument("--mapping", type=Path, default=None,
                    help="joint mapping file (TOML or JSON: SMPL joint name -> source joint; example in "
@@ -47,8 +47,10 @@ def register(groups) -> None:
     b.add_argument("--floor", choices=("auto", "source"), default=None,
                    help="'auto': lowest soles on y = 0; 'source': keep the file's y = 0 (default: per mapping)")
     b.add_argument("--report-json", type=Path, default=None,
-                   help="write a quality report: bone-direction error per SMPL joint (deg), foot slip, "
-                   "frames, fps, ... (keys mean_bone_dir_err_deg, max_bone_dir_err_deg, frames, fps, joints_mapped)")
+                   help="write a quality report (JSON): bone-direction error per SMPL joint in degrees, split "
+                   "into rig geometry (structural_deg) and tracking, joint offsets from the source in cm, foot "
+                   "slip in cm/s, frames, fps (keys mean_bone_dir_err_deg, max_bone_dir_err_deg, "
+                   "max_structural_err_deg, max_tracking_err_deg, mean_joint_offset_cm, per_joint, ...)")
     p.set_defaults(func=_import)
 
 
