@@ -3,7 +3,8 @@
 Columns: acceleration (x, y, z in m/s^2, in the sequence's own frame: global free acceleration or
 sensor-frame specific force, as the title says), orientation as intrinsic Y-X-Z Euler angles in
 degrees (yaw about global up, then pitch, then roll: the decomposition that keeps walking
-heading in one curve), and the gyroscope (deg/s, sensor frame) when present. Drawn with
+heading in one curve; unwrapped over time, so a turn past 180 degrees stays one curve instead
+of jumping by 360), and the gyroscope (deg/s, sensor frame) when present. Drawn with
 matplotlib's Agg canvas directly (no pyplot state, safe off the main thread) and written
 atomically.
 """
@@ -22,15 +23,22 @@ _AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
 _ACC_LABEL = {"global": "free acc, global (m/s²)", "sensor": "specific force, sensor (m/s²)"}
 
 
+def orientation_euler_deg(ori: np.ndarray) -> np.ndarray:
+    """(T, S, 3, 3) orientations -> (T, S, 3) intrinsic Y-X-Z Euler angles (yaw, pitch, roll) in
+    degrees, each unwrapped along time (steps of more than 180 degrees between frames taken as
+    the short way round), so the values may leave -180..180."""
+    return np.degrees(np.unwrap(matrix_to_euler(ori, "YXZ"), axis=0))
+
+
 def plot_imu(imu: ImuSequence, path: str | Path, dpi: int = 100) -> Path:
     """Write a PNG of ``imu`` (S rows of acceleration / orientation / gyro panels) to ``path``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     t = imu.timestamps_s if imu.timestamps_s is not None else np.arange(imu.num_frames) / imu.fps
-    euler_deg = np.degrees(matrix_to_euler(imu.ori, "YXZ"))  # (T, S, 3): yaw, pitch, roll
+    euler_deg = orientation_euler_deg(imu.ori)  # (T, S, 3): yaw, pitch, roll
     panels = [("acc", imu.acc_m_s2, _ACC_LABEL[imu.frame], ("x", "y", "z")),
-              ("ori", euler_deg, "orientation, YXZ Euler (deg)", ("yaw", "pitch", "roll"))]
+              ("ori", euler_deg, "orientation, YXZ Euler (deg, unwrapped)", ("yaw", "pitch", "roll"))]
     if imu.gyro_rad_s is not None:
         panels.append(("gyro", np.degrees(imu.gyro_rad_s), "gyro, sensor (deg/s)", ("x", "y", "z")))
     rows, cols = imu.num_sensors, len(panels)
