@@ -3,7 +3,11 @@
 A sensor reports an all-zero quaternion until its fusion has started, and a hostile or broken
 device can send any int16 on the wire (Q14: components in [-2, 2), norms up to 4). Such a
 sample is not an orientation: the pipeline counts it (per sensor) and treats the whole sample as
-missing, so the gap policy fills its time slot. Quaternions are wxyz.
+missing, so the gap policy fills its time slot. A quaternion within :data:`QUAT_NORM_TOLERANCE`
+of unit norm is used as sent (recordings keep the received values; rotation matrices normalise).
+Accelerations and angular rates are int16 on the wire, hence always finite and within
++-163.8 m/s^2 and +-64 rad/s: garbage there is indistinguishable from hard motion and is used as
+sent (the device's ``*_clipped`` status bits say when it saturated). Quaternions are wxyz.
 """
 
 from __future__ import annotations
