@@ -7,6 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from poseaug_stream.utils.signals import stoppable
+
 
 def register(groups) -> None:
     g = groups.group("experiment", "the augmentation study: TransPose trained with NoAug, Jitter, PoseAugment "
@@ -71,6 +73,7 @@ def _command() -> str:
     return "poseaug " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
+@stoppable("what finished is kept: run the same command again to resume")
 def _run(args: argparse.Namespace) -> int:
     from poseaug_stream.mocap.experiment.report import TABLE_FILE, format_table
     from poseaug_stream.mocap.experiment.runner import run_study

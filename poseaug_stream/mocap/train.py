@@ -30,13 +30,14 @@ Run directory (written atomically, by rank 0, at the end of every epoch):
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import torch
@@ -48,7 +49,9 @@ from poseaug_stream.imu.noise import NOISE_PRESETS, noise_preset
 from poseaug_stream.mocap.dataset import SequenceFeatures, collate, cut_windows, load_features, network_input
 from poseaug_stream.mocap.model import STAGES, TransPoseConfig, TransPoseNet, save_model
 from poseaug_stream.mocap.run_files import STATE_FILE, load_train_state, save_train_state, write_logs
+from poseaug_stream.utils import signals
 from poseaug_stream.utils.atomic import atomic_write_json
+from poseaug_stream.utils.signals import StopRequested
 
 log = logging.getLogger(__name__)
 
@@ -396,6 +399,17 @@ def validate(net: TransPoseNet, feats: list[SequenceFeatures], config: TrainConf
 # The run
 
 
+@contextlib.contextmanager
+def _note_stop(run_dir: Path, history: list[dict], dist_info: DistInfo) -> Iterator[None]:
+    try:
+        yield
+    except StopRequested:
+        if dist_info.is_main:
+            done = history[-1]["epoch"] if history else 0
+            log.warning("%s: stopped in epoch %d; it keeps epoch %d (continue with --resume)", run_dir, done + 1, done)
+        raise
+
+
 @dataclass
 class TrainResult:
     run_dir: Path
@@ -468,35 +482,38 @@ def train(data_dir: str | Path, run_dir: str | Path, config: TrainConfig | None 
     spent_before = float(history[-1].get("elapsed_s", 0.0)) if history else 0.0
     cpu_before = float(history[-1].get("cpu_elapsed_s", 0.0)) if history else 0.0
     stopped = False
-    for epoch in range(start_epoch + 1, config.epochs + 1):
-        t0, c0 = time.monotonic(), time.process_time()
-        row: dict[str, Any] = {"epoch": epoch}
-        row.update(train_epoch(losses_module, net, optimizer, feats, config, epoch, dist_info, progress))
-        if dist_info.is_main:
-            if val:
-                row.update(validate(net, val, config))
-            row["epoch_time_s"] = round(time.monotonic() - t0, 3)
-            row["cpu_time_s"] = round(time.process_time() - c0, 3)
-            row["elapsed_s"] = round(spent_before + time.monotonic() - t_start, 3)
-            row["cpu_elapsed_s"] = round(cpu_before + time.process_time() - c_start, 3)
-            history.append(row)
-            score = row.get("val_ang_deg", None)
-            if not best or score is None or score < best.get("val_ang_deg", math.inf):
-                best = {"epoch": epoch, **{k: v for k, v in row.items() if k.startswith("val_")}}
-                save_model(run_dir / MODEL_FILE, net, {"train_config": config.as_json(), "epoch": epoch, "best": best,
-                                                       "data": data_info})
-            save_train_state(run_dir / STATE_FILE, net, optimizer, config, epoch, history, best, data_info)
-            write_logs(run_dir, history)
-            log.info("epoch %d: train %.4f%s (%.0f s)", epoch, row["train_loss"],
-                     "" if not val else f", val ang {row['val_ang_deg']:.2f} deg pos {row['val_pos_cm']:.2f} cm",
-                     row["epoch_time_s"])
-        over = (config.max_minutes is not None and spent_before + time.monotonic() - t_start >= 60 * config.max_minutes) or \
-            (config.max_cpu_minutes is not None and cpu_before + time.process_time() - c_start >= 60 * config.max_cpu_minutes)
-        flag = _all_reduce(torch.tensor([1.0 if over else 0.0]), dist_info)  # any rank over budget stops all
-        if float(flag) > 0 and epoch < config.epochs:
+    # SIGTERM stops like Ctrl-C: at once, keeping the last finished epoch (see utils.signals)
+    with signals.handle_signals(), _note_stop(run_dir, history, dist_info):
+        for epoch in range(start_epoch + 1, config.epochs + 1):
+            t0, c0 = time.monotonic(), time.process_time()
+            row: dict[str, Any] = {"epoch": epoch}
+            row.update(train_epoch(losses_module, net, optimizer, feats, config, epoch, dist_info, progress))
             if dist_info.is_main:
-                log.info("time budget reached after epoch %d; resume with --resume", epoch)
-            stopped = True
-            break
+                if val:
+                    row.update(validate(net, val, config))
+                row["epoch_time_s"] = round(time.monotonic() - t0, 3)
+                row["cpu_time_s"] = round(time.process_time() - c0, 3)
+                row["elapsed_s"] = round(spent_before + time.monotonic() - t_start, 3)
+                row["cpu_elapsed_s"] = round(cpu_before + time.process_time() - c_start, 3)
+                with signals.deferred():  # the epoch's checkpoint is written whole before a stop
+                    history.append(row)
+                    score = row.get("val_ang_deg", None)
+                    if not best or score is None or score < best.get("val_ang_deg", math.inf):
+                        best = {"epoch": epoch, **{k: v for k, v in row.items() if k.startswith("val_")}}
+                        save_model(run_dir / MODEL_FILE, net, {"train_config": config.as_json(), "epoch": epoch,
+                                                               "best": best, "data": data_info})
+                    save_train_state(run_dir / STATE_FILE, net, optimizer, config, epoch, history, best, data_info)
+                    write_logs(run_dir, history)
+                log.info("epoch %d: train %.4f%s (%.0f s)", epoch, row["train_loss"],
+                         "" if not val else f", val ang {row['val_ang_deg']:.2f} deg pos {row['val_pos_cm']:.2f} cm",
+                         row["epoch_time_s"])
+            over = (config.max_minutes is not None and spent_before + time.monotonic() - t_start >= 60 * config.max_minutes) or \
+                (config.max_cpu_minutes is not None and cpu_before + time.process_time() - c_start >= 60 * config.max_cpu_minutes)
+            flag = _all_reduce(torch.tensor([1.0 if over else 0.0]), dist_info)  # any rank over budget stops all
+            if float(flag) > 0 and epoch < config.epochs:
+                if dist_info.is_main:
+                    log.info("time budget reached after epoch %d; resume with --resume", epoch)
+                stopped = True
+                break
     _barrier(dist_info)
     return TrainResult(run_dir, history, best, stopped)

@@ -35,7 +35,9 @@ import json
 import logging
 import resource
 import shutil
+import signal
 import time
+from concurrent.futures import CancelledError
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -46,7 +48,9 @@ from poseaug_stream.mocap.experiment.arms import (
 )
 from poseaug_stream.mocap.experiment.config import ExperimentConfig
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils import signals, worker_pool
 from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text, read_json_object
+from poseaug_stream.utils.signals import StopRequested
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +145,7 @@ def _child_cpu_s() -> float:
 
 
 RESULT_FILE = "result.json"
+STOP_GRACE_S = 15.0  # on a stop, running TransPose runs get this long to return before they are killed
 
 
 @dataclass(frozen=True)
@@ -200,14 +205,15 @@ def train_and_evaluate(job: RunJob) -> dict[str, Any]:
     net, extra = load_model(job.run_dir / MODEL_FILE)
     report = evaluate_items(net, _test_items(job.test_root, job.test_imu_noise, job.test_noise_seed, job.data_fingerprint))
     report.source = f"study test split: {job.test_root} (imu_noise={job.test_imu_noise}, seed={job.test_noise_seed})"
-    atomic_write_json(job.run_dir / "eval_test.json", report.as_json())
     last = res.history[-1] if res.history else {}
     result = {"test": report.metrics, "best_epoch": extra.get("epoch"), "epochs": job.config.epochs,
               "trained_epochs": len(res.history), "stopped_early": res.stopped_early, "trainset": job.trainset,
               "train_wall_s": last.get("elapsed_s"), "train_cpu_s": last.get("cpu_elapsed_s"),
               "eval_s": round(time.perf_counter() - t_eval, 2), "fingerprint": job.fingerprint}
-    atomic_write_json(done_file, result)
-    (job.run_dir / TP_STATE).unlink(missing_ok=True)  # 3x the weights; only needed to resume
+    with signals.shielded():  # a finished run returns its result even when asked to stop now
+        atomic_write_json(job.run_dir / "eval_test.json", report.as_json())
+        atomic_write_json(done_file, result)
+        (job.run_dir / TP_STATE).unlink(missing_ok=True)  # 3x the weights; only needed to resume
     return {**result, "spent": {"wall_s": round(time.perf_counter() - t0, 2),
                                 "cpu_s": round(time.process_time() - c0, 2), "child_cpu_s": 0.0}}
 
@@ -288,7 +294,8 @@ class StudyRunner:
             raise
         spent = {"wall_s": round(time.perf_counter() - t0, 2), "cpu_s": round(time.process_time() - c0, 2),
                  "child_cpu_s": round(_child_cpu_s() - k0, 2)}
-        self._finish(key, label, result, spent, started)
+        with signals.deferred():  # a unit that finished is recorded as finished
+            self._finish(key, label, result, spent, started)
         return result
 
     # -- stages -------------------------------------------------------------------------------
@@ -495,7 +502,7 @@ class StudyRunner:
         threads = torch.get_num_threads()
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
         failures: list[dict[str, str]] = []
-        with StudyLock(self.root):
+        with signals.handle_signals(), StudyLock(self.root):
             torch.set_num_threads(self.config.study.threads)
             try:
                 self._run_units(failures)
@@ -535,48 +542,61 @@ class StudyRunner:
         This process builds the stages (data, VAEs, copies, physics) in run order while the
         workers train the runs already submitted, and is the only writer of ``state.json``.
         Workers are spawned, not forked: this process has run torch (its thread pools do not
-        survive a fork)."""
-        import multiprocessing
-        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        survive a fork). On a stop (Ctrl-C, SIGTERM, a failed stage) nothing more is handed
+        out, the workers are told to stop (a run keeps its last epoch) and whatever finished
+        meanwhile is recorded as done; see :func:`~poseaug_stream.utils.worker_pool.stop_pool`."""
+        from concurrent.futures import FIRST_COMPLETED, wait
 
         pending: dict[Any, tuple[str, Variant, int, str, dict[str, Any]]] = {}
 
-        def collect(done) -> None:
+        def collect(done, stopping: bool = False) -> None:
             for fut in done:
                 key, variant, seed, label, prev = pending.pop(fut)
                 try:
                     result = fut.result()
+                except (KeyboardInterrupt, CancelledError):  # the worker was told to stop
+                    self.state.update(key, status="interrupted")
+                    if not stopping:  # a worker stopped on its own (SIGTERM to it): the study stops
+                        raise StopRequested(signals.stop_requested() or signal.SIGTERM) from None
+                    continue
                 except Exception as exc:  # noqa: BLE001 - recorded, the others go on
                     self.state.update(key, status="failed", error=f"{type(exc).__name__}: {exc}")
                     log.error("%s failed: %s: %s", label, type(exc).__name__, exc)
                     failures.append({"run": f"{variant.key}/s{seed}", "error": f"{type(exc).__name__}: {exc}"})
                     continue
                 self._finish(key, label, _strip_spent(result), result["spent"], prev)
-                if self.dip is not None:
+                if self.dip is not None and not stopping:
                     self.dip_eval(variant, seed, result)
 
-        ctx = multiprocessing.get_context("spawn")
         level = logging.getLogger().getEffectiveLevel()
-        with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker, initargs=(level,)) as pool:
-            try:
-                for variant, seed, label in self._planned_runs():
-                    key, job = self.run_job(variant, seed, label)  # builds the stages it needs
+        pool = worker_pool.spawn_pool(jobs, _init_worker, (level,))
+        try:
+            for variant, seed, label in self._planned_runs():
+                key, job = self.run_job(variant, seed, label)  # builds the stages it needs
+                with signals.deferred():
                     collect([f for f in pending if f.done()])
                     started = self._start(key, job.fingerprint, [job.run_dir], label, queued=True)
                     if started is None:  # done before
                         if self.dip is not None:
                             self.dip_eval(variant, seed, self.state.get(key)["result"])
                         continue
-                    pending[pool.submit(train_and_evaluate, replace(job, progress=False, announce=True))] = (
-                        key, variant, seed, label, started)
-                while pending:
-                    done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                    fut = worker_pool.submit(pool, train_and_evaluate, replace(job, progress=False, announce=True))
+                    pending[fut] = (key, variant, seed, label, started)
+            while pending:
+                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                with signals.deferred():
                     collect(done)
-            except BaseException:
+        except BaseException as exc:
+            with signals.deferred():  # a second signal still exits at once
+                if pending:
+                    log.info("stopping %d queued or running TransPose runs (%s)", len(pending), type(exc).__name__)
+                done, _ = worker_pool.stop_pool(pool, list(pending), STOP_GRACE_S)
+                collect(done, stopping=True)
                 for key, *_ in pending.values():
                     self.state.update(key, status="interrupted")
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
+                pending.clear()
+            raise
+        pool.shutdown(wait=True)
 
 
 def run_study(config: ExperimentConfig, results_dir: str | Path, dip: str | Path | None = None,
