@@ -21,12 +21,14 @@ so a run resumed after epoch ``e`` repeats exactly what an uninterrupted run doe
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import time
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import torch
@@ -37,7 +39,9 @@ from poseaug_stream.augment.representation import FRAME_SIZE, FrameNormalizer
 from poseaug_stream.augment.vae import MotionVAE, VAEConfig, save_vae, vae_loss
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_path, atomic_write_json
+from poseaug_stream.utils import signals
 from poseaug_stream.utils.run_logs import write_epoch_logs
+from poseaug_stream.utils.signals import StopRequested
 from poseaug_stream.utils.state_files import read_state_file
 
 log = logging.getLogger(__name__)
@@ -346,26 +350,39 @@ def train_vae(train_frames: list[torch.Tensor], val_frames: list[torch.Tensor], 
                                                  "fps": fps, "data": info})
 
     end_epoch = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
-    for epoch in range(start_epoch, end_epoch):
-        t0, c0 = time.perf_counter(), time.process_time()
-        rng, gen = _epoch_generators(config.seed, epoch)
-        chunks = cut_chunks(train_n, config.chunk_len, rng)
-        chunks = chunks[torch.as_tensor(rng.permutation(chunks.shape[0]))]
-        row, step = train_epoch(model, optimizer, chunks, epoch, step, config, gen, progress)
-        row.update(validate(model, val_chunks, config))
-        row.update(epoch=epoch + 1, epoch_time_s=round(time.perf_counter() - t0, 2),
-                   cpu_time_s=round(time.process_time() - c0, 2))
-        history.append(row)
-        if not all(math.isfinite(row[k]) for k in ("train_loss", "train_recon")):
-            raise FloatingPointError(f"training diverged in epoch {epoch + 1}: {row}")
-        log.info("epoch %d/%d  train recon %.4f kl %.3f  val recon %.4f  p %.2f  lr %.2e  %.0f s",
-                 epoch + 1, config.epochs, row["train_recon"], row["train_kl"], row["val_recon"],
-                 row["teacher_p"], row["lr"], row["epoch_time_s"])
-        _save_state(run_dir / STATE_FILE, model, optimizer, config, epoch + 1, step, history, fps, info)
-        save_vae(run_dir / VAE_FILE, model, fps, {"epoch": epoch + 1, "updates": step, "seed": config.seed,
-                                                   "data": info})
-        write_logs(run_dir, history)
+    # SIGTERM stops like Ctrl-C: at once, keeping the last finished epoch (see utils.signals)
+    with signals.handle_signals(), _note_stop(run_dir, history):
+        for epoch in range(start_epoch, end_epoch):
+            t0, c0 = time.perf_counter(), time.process_time()
+            rng, gen = _epoch_generators(config.seed, epoch)
+            chunks = cut_chunks(train_n, config.chunk_len, rng)
+            chunks = chunks[torch.as_tensor(rng.permutation(chunks.shape[0]))]
+            row, step = train_epoch(model, optimizer, chunks, epoch, step, config, gen, progress)
+            row.update(validate(model, val_chunks, config))
+            row.update(epoch=epoch + 1, epoch_time_s=round(time.perf_counter() - t0, 2),
+                       cpu_time_s=round(time.process_time() - c0, 2))
+            if not all(math.isfinite(row[k]) for k in ("train_loss", "train_recon")):
+                raise FloatingPointError(f"training diverged in epoch {epoch + 1}: {row}")
+            log.info("epoch %d/%d  train recon %.4f kl %.3f  val recon %.4f  p %.2f  lr %.2e  %.0f s",
+                     epoch + 1, config.epochs, row["train_recon"], row["train_kl"], row["val_recon"],
+                     row["teacher_p"], row["lr"], row["epoch_time_s"])
+            with signals.deferred():  # the epoch's checkpoint is written whole before a stop
+                history.append(row)
+                _save_state(run_dir / STATE_FILE, model, optimizer, config, epoch + 1, step, history, fps, info)
+                save_vae(run_dir / VAE_FILE, model, fps, {"epoch": epoch + 1, "updates": step, "seed": config.seed,
+                                                           "data": info})
+                write_logs(run_dir, history)
     return TrainResult(model, history)
+
+
+@contextlib.contextmanager
+def _note_stop(run_dir: Path, history: list[dict]) -> Iterator[None]:
+    try:
+        yield
+    except StopRequested:
+        done = history[-1]["epoch"] if history else 0
+        log.warning("%s: stopped in epoch %d; it keeps epoch %d (continue with --resume)", run_dir, done + 1, done)
+        raise
 
 
 def config_from_args(**overrides) -> TrainConfig:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from poseaug_stream.utils.signals import stoppable
+
 SPLITS = ("train", "val", "test")
 
 
@@ -98,6 +100,7 @@ def _dataset(path: Path):
     return load_dataset(path)
 
 
+@stoppable("the last finished epoch is kept: continue with the same command and --resume")
 def _train(args: argparse.Namespace) -> int:
     import torch
 
@@ -127,6 +130,7 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+@stoppable("the copies written so far are kept: run the same command again to resume")
 def _augment(args: argparse.Namespace) -> int:
     import torch
 

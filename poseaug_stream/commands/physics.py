@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from poseaug_stream.utils.signals import stoppable
+
 
 def _positive_int(text: str) -> int:
     value = int(text)
@@ -153,6 +155,7 @@ def _optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+@stoppable("the optimised files written so far are kept: run the same command again to resume")
 def _batch(args: argparse.Namespace) -> int:
     from poseaug_stream.augment.physics.executors import optimize_files
     from poseaug_stream.errors import InputError

@@ -6,7 +6,8 @@ across executors to floating-point rounding (a few 1e-16 in rotations, 1e-11 N i
 kernels round differently with the memory alignment of their inputs, which differs from one
 process to another; the same process repeats itself bit for bit).
 
-* ``"process"`` (default): ``concurrent.futures.ProcessPoolExecutor`` with ``spawn`` workers.
+* ``"process"`` (default): a pool of ``spawn`` worker processes (:mod:`~poseaug_stream.utils.worker_pool`:
+  they ignore Ctrl-C, stop on SIGTERM and never outlive this process).
 * ``"ray"``: one Ray task per sequence (``pip install 'poseaug-stream[dist]'``); connects to
   ``ray_address`` (e.g. ``ray://head:10001`` or ``auto``), or uses the running Ray instance, or
   starts a local one (and shuts it down afterwards).
@@ -20,10 +21,9 @@ from __future__ import annotations
 
 import logging
 import math
-import multiprocessing
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -31,10 +31,12 @@ from typing import Callable, Sequence
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError, MissingExtraError
+from poseaug_stream.utils import signals, worker_pool
 
 log = logging.getLogger(__name__)
 
 EXECUTORS = ("process", "ray", "serial")
+STOP_GRACE_S = 5.0  # on a stop, running sequences get this long before their workers are killed
 
 
 @dataclass
@@ -123,17 +125,28 @@ def _run(fn: Callable, jobs: Sequence[tuple], executor: str, workers: int | None
         return
     if executor == "process":
         n = min(workers or _default_workers(), len(jobs))
-        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
+        pool = worker_pool.spawn_pool(n)
+        pending: set = set()
+        try:
+            futures = {worker_pool.submit(pool, fn, *job): i for i, job in enumerate(jobs)}
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
                     exc = f.exception()
+                    if isinstance(exc, KeyboardInterrupt):  # a worker was stopped (SIGTERM to it)
+                        raise exc
                     if exc is None:
                         on_done(futures[f], f.result())
                     else:
                         on_error(futures[f], exc)
+        except BaseException:
+            # Ctrl-C / SIGTERM / a failing callback: nothing more starts, the running sequences
+            # (a second or so each; outputs are written whole or not at all) are stopped.
+            with signals.deferred():
+                worker_pool.stop_pool(pool, pending, STOP_GRACE_S)
+            raise
+        pool.shutdown(wait=True)
         return
     _run_ray(fn, jobs, workers, ray_address, on_done, on_error)
 
@@ -145,11 +158,17 @@ def _run_ray(fn, jobs, workers, ray_address, on_done, on_error) -> None:
         raise MissingExtraError("ray", "dist") from exc
     started = False
     if not ray.is_initialized():
+        # no dashboard: it is an HTTP server that runs code for whoever reaches it
         kwargs = {"include_dashboard": False, "log_to_driver": False}
         if ray_address:
             kwargs["address"] = ray_address
-        elif workers:
-            kwargs["num_cpus"] = workers
+        else:
+            if workers:
+                kwargs["num_cpus"] = workers
+            # Ray 2.x has no loopback-only mode: its GCS, raylet and workers listen on every
+            # interface whatever ray.init is given (measured: _node_ip_address="127.0.0.1" too)
+            log.warning("ray: the local Ray instance listens on all network interfaces (Ray cannot bind to "
+                        "127.0.0.1); on an untrusted network use --executor process")
         ray.init(**kwargs)
         started = True
     try:
