@@ -3,24 +3,30 @@
 Files for ``--record out.npz``:
 
 - ``out.npz``: the recording (format ``poseaug_stream.stream_recording``), always a complete,
-  valid file: written atomically (temp file, fsync, rename) at open (no frames yet) and at
-  close (all frames).
-- ``out.npz.parts/NNNNNN.npz``: one small segment per ``flush_interval_s`` (1 s), each written
-  atomically by a background thread so the live loop never waits for the disk. They are merged
-  into ``out.npz`` at close and deleted. (Merging during the capture would rewrite a growing
-  file, and the writer thread holding the interpreter for it stalls the loop by 100+ ms; a
-  ``compact_every_s`` can be set for captures whose ``out.npz`` must fill up as they go.)
-- ``out.raw``: the bytes as read from the device, appended, flushed and fsynced each interval
-  (by the same background thread: the loop's thread does no file I/O at all, since a write can
-  wait behind another file's fsync in the filesystem journal).
+  valid file, written atomically (temp file, fsync, rename) and kept up to date while the
+  capture runs: at each segment boundary (every ``flush_interval_s``, 1 s) the frames so far
+  are merged into it. A user who opens ``out.npz`` after a crash (``np.load`` or
+  :func:`load_stream_recording`) finds all but the last interval.
+- ``out.npz.parts/NNNNNN.npz``: one small segment per interval, each written atomically, kept
+  until it is merged into ``out.npz`` (``segments_merged`` in the main file says up to which);
+  a crash between the two leaves it for :func:`load_stream_recording` to add.
+- ``out.raw``: the bytes as read from the device, appended, flushed and fsynced each interval.
 
-A crash therefore loses at most the last interval: :func:`load_stream_recording` reads
-``out.npz`` and adds any segments a crash left behind (``segments_merged`` in the main file says
-which are already in it). Arrays are float32 (poses, IMU) / float64 (times); per frame: ``seq``
-(-1 = gap-filled), ``device_time_us``, ``host_time_s``, ``arrival_s``, ``filled``, the IMU as
-received (``quat_wxyz`` sensor-to-inertial, ``acc_m_s2`` sensor-frame specific force,
-``gyro_rad_s`` NaN when not sent, ``status``), calibrated ``bone_ori`` and ``acc_global`` (global
-free acceleration), and the pose ``local_rot`` (24, 3, 3) / ``trans`` (3,) (NaN without a model).
+All file I/O runs on a background writer thread: the loop's thread only queues arrays (a write
+can wait behind another file's fsync in the filesystem journal). Merging rewrites the whole
+file, so its cost grows with the recording; it is kept bounded: the writer keeps the frames in
+memory (about 1.5 kB per six-sensor frame: 5 MB a minute at 60 Hz) instead of reading the file
+back, streams them into the zip in numpy's 16 MiB chunks (the loop's thread is never held for
+long), and spends at most ``merge_budget`` (25 %) of its time merging: a merge that took 40 ms
+waits at least 120 ms before the next. Up to tens of minutes every interval is merged; on longer
+captures merges space out (an hour at 60 Hz: a ~300 MB file, merged every few seconds).
+``merge_budget=0`` merges at close only.
+
+Arrays are float32 (poses, IMU) / float64 (times); per frame: ``seq`` (-1 = gap-filled),
+``device_time_us``, ``host_time_s``, ``arrival_s``, ``filled``, the IMU as received
+(``quat_wxyz`` sensor-to-inertial, ``acc_m_s2`` sensor-frame specific force, ``gyro_rad_s`` NaN
+when not sent, ``status``), calibrated ``bone_ori`` and ``acc_global`` (global free
+acceleration), and the pose ``local_rot`` (24, 3, 3) / ``trans`` (3,) (NaN without a model).
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ import queue
 import shutil
 import threading
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,7 +47,7 @@ import numpy as np
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.sinks.base import Sink
-from poseaug_stream.utils.atomic import atomic_write_bytes
+from poseaug_stream.utils.atomic import atomic_path, atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +73,26 @@ def _npz_bytes(arrays: dict) -> bytes:
     return buf.getvalue()
 
 
+# Bytes handed to the zip writer at a time when merging: its CRC and the file write release the
+# interpreter on each piece, so the capture loop's thread waits for one piece at most.
+_MERGE_CHUNK_BYTES = 1 << 20
+
+
+def _save_npz_streaming(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez(path, **arrays)`` (same file: uncompressed zip of .npy members) without a copy
+    of each array: its memory goes to the zip writer in ``_MERGE_CHUNK_BYTES`` pieces (numpy's
+    own writer copies 16 MiB at a time with the interpreter held: 20-30 ms pauses of the loop)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for key, value in arrays.items():
+            a = np.asarray(value)
+            a = a if a.flags.c_contiguous else a.copy(order="C")  # (ascontiguousarray makes 0-d arrays 1-d)
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array_header_1_0(fh, np.lib.format.header_data_from_array_1_0(a))
+                data = memoryview(a.reshape(-1).view(np.uint8))  # the array's own bytes, no copy
+                for i in range(0, len(data), _MERGE_CHUNK_BYTES):
+                    fh.write(data[i:i + _MERGE_CHUNK_BYTES])
+
+
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}
@@ -76,6 +103,34 @@ def _empty_frames(num_sensors: int) -> dict[str, np.ndarray]:
     shapes = {"quat_wxyz": (s, 4), "acc_m_s2": (s, 3), "gyro_rad_s": (s, 3), "status": (s,), "bone_ori": (s, 3, 3),
               "acc_global": (s, 3), "local_rot": (24, 3, 3), "trans": (3,)}
     return {k: np.zeros((0,) + shapes.get(k, ()), _DTYPES.get(k, np.float32)) for k in FRAME_KEYS}
+
+
+class _FrameStore:
+    """Every frame recorded so far, per key, in arrays grown by doubling (amortised O(1) append)."""
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, np.ndarray] = {}
+        self.n = 0
+
+    def append(self, arrays: dict[str, np.ndarray]) -> None:
+        k = len(arrays["seq"])
+        if not self._arrays:
+            self._arrays = {key: np.empty((max(64, 2 * k),) + a.shape[1:], a.dtype) for key, a in arrays.items()}
+        cap = len(self._arrays["seq"])
+        if self.n + k > cap:
+            cap = max(2 * cap, self.n + k)
+            for key, a in self._arrays.items():
+                grown = np.empty((cap,) + a.shape[1:], a.dtype)
+                grown[:self.n] = a[:self.n]
+                self._arrays[key] = grown
+        for key, a in arrays.items():
+            self._arrays[key][self.n:self.n + k] = a
+        self.n += k
+
+    def frames(self, num_sensors: int) -> dict[str, np.ndarray]:
+        if not self._arrays:
+            return _empty_frames(num_sensors)
+        return {key: a[:self.n] for key, a in self._arrays.items()}
 
 
 @dataclass
@@ -172,15 +227,21 @@ class Recorder(Sink):
     name = "recorder"
 
     def __init__(self, path: str | Path, flush_interval_s: float = 1.0, raw: bool = True, meta: dict | None = None,
-                 compact_every_s: float | None = None):
+                 merge_budget: float = 0.25):
         super().__init__()
-        if flush_interval_s <= 0:
+        if not flush_interval_s > 0:
             raise ValueError("flush_interval_s must be > 0")
+        if not 0 <= merge_budget < 1:
+            raise ValueError(f"merge_budget must be in [0, 1), got {merge_budget}")
         self.path = Path(path)
         self.flush_interval_s = float(flush_interval_s)
         self.raw = raw
         self.meta = dict(meta or {})
-        self.compact_every_s = compact_every_s
+        self.merge_budget = float(merge_budget)
+        self._store = _FrameStore()
+        self._next_merge = 0.0
+        self.merges = 0
+        self.merge_s_max = 0.0
         self._buf: dict[str, list] = {k: [] for k in FRAME_KEYS}
         self._raw_fh = None
         self._raw_buf = bytearray()
@@ -190,7 +251,6 @@ class Recorder(Sink):
         self._writer: threading.Thread | None = None
         self._error: BaseException | None = None
         self._num_sensors: int | None = None
-        self._last_compact = 0.0
         self.frames_written = 0
 
     def bind(self, pipeline) -> None:
@@ -214,7 +274,7 @@ class Recorder(Sink):
             self._raw_fh = open(raw_path(self.path), "wb")
         self._writer = threading.Thread(target=self._work, name="recorder", daemon=True)
         self._writer.start()
-        self._last_flush = self._last_compact = time.perf_counter()
+        self._last_flush = time.perf_counter()
 
     def write_raw(self, data: bytes) -> None:
         if self._raw_fh is not None:
@@ -279,10 +339,11 @@ class Recorder(Sink):
             kind, index, arrays = self._jobs.get()
             try:
                 if kind == "segment":
+                    self._store.append(arrays)  # first: a segment that fails to write is still merged
                     atomic_write_bytes(parts_dir(self.path) / f"{index:06d}.npz", _npz_bytes(arrays))
                     self.frames_written += len(arrays["seq"])
-                    if self.compact_every_s and time.perf_counter() - self._last_compact >= self.compact_every_s:
-                        self._compact(index)
+                    if self.merge_budget and time.perf_counter() >= self._next_merge:
+                        self._merge(index)
                 elif kind == "raw":
                     fh = self._raw_fh
                     if fh is not None:
@@ -290,7 +351,7 @@ class Recorder(Sink):
                         fh.flush()
                         os.fsync(fh.fileno())
                 elif kind == "final":
-                    self._compact(self._segment)
+                    self._merge(self._segment)
                     shutil.rmtree(parts_dir(self.path), ignore_errors=True)
                     return
             except (OSError, ValueError) as exc:
@@ -298,22 +359,29 @@ class Recorder(Sink):
                 if kind == "final":
                     return
 
-    def _compact(self, upto: int) -> None:
-        rec = load_stream_recording(self.path)
-        self._write_main(rec.frames, merged=upto)
+    def _merge(self, upto: int) -> None:
+        """Rewrite ``out.npz`` with every frame so far, then drop the segments it now holds."""
+        t0 = time.perf_counter()
+        self._write_main(self._store.frames(self._num_sensors or 0), merged=upto)
         for seg in parts_dir(self.path).glob("*.npz"):
             try:
                 if int(seg.stem) <= upto:
                     seg.unlink()
             except ValueError:
                 pass
-        self._last_compact = time.perf_counter()
+        took = time.perf_counter() - t0
+        self.merges += 1
+        self.merge_s_max = max(self.merge_s_max, took)
+        # merging takes at most merge_budget of the writer's time: took / (took + wait) <= budget
+        self._next_merge = time.perf_counter() + took * (1.0 / self.merge_budget - 1.0) if self.merge_budget else 0.0
 
     def _write_main(self, frames: dict, merged: int) -> None:
         arrays = {"format": np.array(RECORDING_FORMAT), "schema_version": np.array(RECORDING_VERSION),
                   "meta": np.array(json.dumps(self._meta_json(), sort_keys=True)),
                   "segments_merged": np.array(merged), **frames}
-        atomic_write_bytes(self.path, _npz_bytes(arrays))
+        # straight into the temp file (no in-memory copy of a file that grows with the capture)
+        with atomic_path(self.path) as tmp:
+            _save_npz_streaming(tmp, arrays)
 
     def _meta_json(self) -> dict:
         meta = dict(self.meta)

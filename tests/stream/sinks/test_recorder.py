@@ -31,11 +31,12 @@ def test_round_trip_raw_bytes_and_bvh(tmp_path):
     size = len(wire) // imu.num_frames
     wire = b"".join(wire[i:i + size] for i in range(0, len(wire), size) if i // size not in (30, 31))
     outs = []
-    rec = Recorder(tmp_path / "rec.npz", flush_interval_s=0.05, compact_every_s=0.2)  # merges while recording too
+    rec = Recorder(tmp_path / "rec.npz", flush_interval_s=0.05)  # merges while recording too
     pipe = Pipeline(ReplaySource(wire, speed=4.0), RecurrentDouble(), sinks=[rec, CallbackSink(outs.append)])
     pipe.run()
     back = load_stream_recording(tmp_path / "rec.npz")
     assert back.num_frames == len(outs) == imu.num_frames and not parts_dir(tmp_path / "rec.npz").exists()
+    assert rec.merges >= 5  # 15 segments of 0.05 s: merged during the capture, not only at close
     f = back.frames
     assert f["filled"].sum() == 2 and list(f["seq"][f["filled"]]) == [-1, -1]
     np.testing.assert_allclose(f["local_rot"], np.stack([o.pose.local_rot for o in outs]), atol=1e-6)
@@ -76,17 +77,18 @@ _RECORDING_SCRIPT = textwrap.dedent("""
     def progress(out):
         if out.seq % 30 == 0:
             print(out.seq, flush=True)
-    rec = Recorder({path!r}, flush_interval_s=0.25, compact_every_s=float(sys.argv[1]))
+    rec = Recorder({path!r}, flush_interval_s=0.25, merge_budget=float(sys.argv[1]))
     Pipeline(ReplaySource.from_imu(imu, speed=2.0), None, sinks=[rec, CallbackSink(progress)]).run()
 """)
 
 
-@pytest.mark.parametrize("compact_every_s", [0.0, 0.5])
-def test_kill_mid_recording_leaves_a_valid_file(tmp_path, compact_every_s):
-    """SIGKILL while recording: the file on disk is valid and misses at most the last interval."""
+@pytest.mark.parametrize("merge_budget", [0.0, 0.25])
+def test_kill_mid_recording_leaves_a_valid_file(tmp_path, merge_budget):
+    """SIGKILL while recording: the file on disk is valid and misses at most the last interval
+    (with merge_budget=0, out.npz is empty and load_stream_recording adds the segments)."""
     path = tmp_path / "rec.npz"
     proc = subprocess.Popen([sys.executable, "-c", _RECORDING_SCRIPT.format(repo=str(REPO), path=str(path)),
-                             str(compact_every_s)], stdout=subprocess.PIPE, text=True)
+                             str(merge_budget)], stdout=subprocess.PIPE, text=True)
     last_seen = -1
     t_end = time.monotonic() + 60
     while time.monotonic() < t_end:
@@ -94,7 +96,7 @@ def test_kill_mid_recording_leaves_a_valid_file(tmp_path, compact_every_s):
         if not line:
             break
         last_seen = int(line)
-        if last_seen >= 240:  # > 2 s of recording at x2: several segments (and compactions)
+        if last_seen >= 240:  # > 2 s of recording at x2: several segments (and merges)
             break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(10)
@@ -103,9 +105,75 @@ def test_kill_mid_recording_leaves_a_valid_file(tmp_path, compact_every_s):
         assert str(data["format"]) == "poseaug_stream.stream_recording"
         main_frames = len(data["seq"])
     rec = load_stream_recording(path)  # main file + the segments the crash left
-    assert rec.num_frames >= main_frames and (main_frames > 0) == (compact_every_s > 0)
     # flushed every 0.25 s of wall time at 120 frames/s: at most ~30 frames (+ one in progress) lost
     assert rec.num_frames >= last_seen - 2 * 30
+    if merge_budget:
+        assert main_frames >= last_seen - 2 * 30  # out.npz alone holds them: merged at each boundary
+    else:
+        assert main_frames == 0
     seqs = rec.frames["seq"]
     assert list(seqs) == list(range(len(seqs)))  # no duplicates, nothing out of order
     assert raw_path(path).stat().st_size > 0
+
+
+def test_sigkill_of_poseaug_stream_record_leaves_the_frames_in_out_npz(tmp_path):
+    """The user's path: 'poseaug stream --record out.npz' killed with SIGKILL; out.npz (np.load,
+    nothing else) holds every frame but those of the last 1-s interval."""
+    from poseaug_stream.imu.record import save_imu
+
+    save_imu(tmp_path / "imu.npz", walk_imu(30.0))
+    out = tmp_path / "out.npz"
+    proc = subprocess.Popen([sys.executable, "-m", "poseaug_stream.cli", "stream", "--replay", str(tmp_path / "imu.npz"),
+                             "--speed", "2", "--model", "none", "--record", str(out), "--quiet"], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first_seen = None  # when out.npz first held frames: >= 1 s after the first frame arrived
+    try:
+        t_end = time.monotonic() + 60
+        frames = 0
+        while time.monotonic() < t_end and frames < 300 and proc.poll() is None:
+            time.sleep(0.05)
+            try:
+                with np.load(out) as data:
+                    frames = len(data["seq"])
+            except (OSError, ValueError, KeyError):
+                continue  # not created yet
+            if frames and first_seen is None:
+                first_seen = time.monotonic()
+        assert frames >= 300, proc.stderr.read() if proc.poll() is not None else "out.npz does not fill up"
+        time.sleep(0.6)  # kill mid-interval
+        killed_at = time.monotonic()
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    with np.load(out) as data:
+        assert str(data["format"]) == "poseaug_stream.stream_recording"
+        seqs = data["seq"]
+    # frames that had arrived by the kill: >= 120/s since first_seen (which was after the first frame)
+    arrived = 120 * (killed_at - first_seen)
+    # one merge per 1-s segment: out.npz lags by at most one interval (120 frames) and a bit
+    assert len(seqs) >= arrived - 130
+    assert list(seqs) == list(range(len(seqs)))
+    assert load_stream_recording(out).num_frames >= len(seqs)
+
+
+def test_merge_budget_is_validated(tmp_path):
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="merge_budget"):
+            Recorder(tmp_path / "r.npz", merge_budget=bad)
+
+
+def test_streaming_npz_writer_matches_np_savez(tmp_path):
+    from poseaug_stream.stream.sinks.recorder import _MERGE_CHUNK_BYTES, _save_npz_streaming
+
+    rng = np.random.default_rng(0)
+    arrays = {"format": np.array("poseaug_stream.stream_recording"), "n": np.array(7), "empty": np.zeros((0, 6, 4)),
+              "big": rng.random((_MERGE_CHUNK_BYTES // 8 + 123, 3)).astype(np.float32),
+              "fortran": np.asfortranarray(rng.random((4, 5))), "flags": np.array([True, False])}
+    _save_npz_streaming(tmp_path / "a.npz", arrays)
+    np.savez(tmp_path / "b.npz", **arrays)
+    assert (tmp_path / "a.npz").stat().st_size == (tmp_path / "b.npz").stat().st_size
+    with np.load(tmp_path / "a.npz") as data:
+        assert sorted(data.files) == sorted(arrays)
+        for k, v in arrays.items():
+            assert data[k].dtype == v.dtype and data[k].shape == v.shape
+            np.testing.assert_array_equal(data[k], v)
