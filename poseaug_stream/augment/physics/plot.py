@@ -225,9 +225,10 @@ def forces_figure(motion: MotionSequence, frames: list[int] | None = None, title
     ax_body.set_xlabel("forward, along the direction of travel (m, each pose re-centred on its pelvis)")
     ax_body.set_ylabel("up Y (m)")
     ax_body.set_title("forces on the frames marked in the top panel (an arrow of 0.5 m = body weight)", fontsize=9)
-    ax_body.legend(handles=[Line2D([], [], color=_COLORS[k], lw=1.4, label=label) for k, label in (
-        ("left", "left foot"), ("right", "right foot"), ("other", "other joints"), ("residual", "residual on the pelvis"))],
-        loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    kinds = (("left", "left foot"), ("right", "right foot"), ("other", "other joints"),
+             ("residual", "residual on the pelvis"))
+    ax_body.legend(handles=[Line2D([], [], color=_COLORS[k], lw=1.4, label=label) for k, label in kinds],
+                   loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     ax_body.grid(alpha=0.3)
     fig.suptitle(title or f"{src}: vertical support forces from stage 2 (body weight m g = {mg:.0f} N)")
     return fig, frames

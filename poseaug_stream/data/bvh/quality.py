@@ -130,7 +130,8 @@ def bone_error_report(errors: BoneErrors, labels: Sequence[str]) -> dict[str, An
                                   "max_deg": _r(np.nanmax(d[:, k])), "structural_deg": _r(st[k]),
                                   "tracking_mean_deg": _r(np.nanmean(tr[:, k])),
                                   "tracking_max_deg": _r(np.nanmax(tr[:, k])),
-                                  "offset_mean_cm": _r(np.nanmean(off[:, k])), "offset_max_cm": _r(np.nanmax(off[:, k])),
+                                  "offset_mean_cm": _r(np.nanmean(off[:, k])),
+                                  "offset_max_cm": _r(np.nanmax(off[:, k])),
                                   "length_ratio": _r(errors.length_ratio[k])}
                  for k in measured}
 
