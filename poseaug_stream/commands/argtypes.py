@@ -9,6 +9,7 @@ passes every ``<`` comparison as False and would slip through checks written as 
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import math
 from typing import Callable
 
@@ -56,3 +57,15 @@ positive_int = number(1, integer=True, name="positive integer")
 non_negative_int = number(0, integer=True, name="non-negative integer")
 #: A TCP/UDP port.
 port = number(1, 65535, integer=True, name="port")
+
+
+def bind_address(text: str) -> str:
+    """An IP address for a server to listen on (``localhost`` -> ``127.0.0.1``); servers such as
+    the rerun viewer take an address, not a host name."""
+    if text == "localhost":
+        return "127.0.0.1"
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an IP address to listen on (127.0.0.1, 0.0.0.0, ::1), "
+                                         f"got {text!r}") from None

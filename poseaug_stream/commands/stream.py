@@ -55,7 +55,7 @@ def register(groups) -> None:
                         "needed)")
     p.add_argument("--view-port", type=argtypes.port, default=9876, metavar="PORT",
                    help="TCP port of the viewer's gRPC server (default 9876)")
-    p.add_argument("--bind", default="127.0.0.1", metavar="HOST",
+    p.add_argument("--bind", type=argtypes.bind_address, default="127.0.0.1", metavar="ADDRESS",
                    help="address the servers this command starts (the rerun viewer) listen on: default 127.0.0.1, "
                         "this machine only; 0.0.0.0 opens them to the network")
     p.add_argument("--gap", choices=("interpolate", "hold"), default="interpolate", help="how to fill dropped frames")

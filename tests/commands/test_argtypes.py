@@ -46,3 +46,10 @@ def test_argparse_reports_the_option_and_exits_2(capsys):
     err = capsys.readouterr().err
     assert exc.value.code == 2 and err.startswith("usage: x")
     assert err.strip().splitlines()[-1] == "x: error: argument --speed: must be >= 0, got -1"
+
+
+def test_bind_address_takes_ip_addresses_only():
+    assert argtypes.bind_address("localhost") == "127.0.0.1"
+    assert argtypes.bind_address("0.0.0.0") == "0.0.0.0" and argtypes.bind_address("::1") == "::1"
+    with pytest.raises(argparse.ArgumentTypeError, match="expected an IP address to listen on"):
+        argtypes.bind_address("my-laptop")

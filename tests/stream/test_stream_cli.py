@@ -102,6 +102,8 @@ _BAD_NUMBERS = [
     (["stream", "--serial", "/dev/null", "--baud", "0"], "--baud", "must be >= 1, got 0"),
     (["stream", "--serial", "/dev/null", "--baud", "fast"], "--baud", "expected an integer, got 'fast'"),
     (["stream", "--replay", "r.npz", "--view-port", "70000"], "--view-port", "must be in [1, 65535], got 70000"),
+    (["stream", "--replay", "r.npz", "--bind", "my-laptop"], "--bind",
+     "expected an IP address to listen on (127.0.0.1, 0.0.0.0, ::1), got 'my-laptop'"),
     (["mock-device", "--replay", "r.npz", "--speed", "0"], "--speed", "must be > 0, got 0"),
     (["mock-device", "--replay", "r.npz", "--rate", "5000"], "--rate", "must be in (0, 1000], got 5000"),
     (["mock-device", "--replay", "r.npz", "--loops", "-1"], "--loops", "must be >= 0, got -1"),
