@@ -67,8 +67,10 @@ class AugmentReport:
     jitter_augmented: float = float("nan")  # the same over the copies
 
     @property
-    def frames_per_s(self) -> float:
-        return self.generated_frames / self.generation_s if self.generation_s > 0 else float("nan")
+    def frames_per_s(self) -> float | None:
+        """Output frames per second of generation in this run; None when it generated nothing
+        (every source was done before)."""
+        return self.generated_frames / self.generation_s if self.generated_frames and self.generation_s > 0 else None
 
     def as_dict(self) -> dict:
         d = self.metrics.as_dict()

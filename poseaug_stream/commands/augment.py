@@ -177,10 +177,20 @@ def _augment(args: argparse.Namespace) -> int:
         out["physics"] = run_physics([p for o in report.outputs for p in o.paths], args, progress=not args.no_progress)
     if args.report_json is not None:
         atomic_write_json(args.report_json, out)
-    print(f"wrote {report.sources * config.times} clips to {args.output} ({report.skipped} sources already done): "
-          f"e_pos {out['e_pos_cm']:.2f} cm, d_pos {out['d_pos_cm']:.2f} cm, e_rot {out['e_rot_deg']:.2f} deg, "
-          f"d_rot {out['d_rot_deg']:.2f} deg, {out['frames_per_s']:.0f} frames/s")
+    print(_summary(report, config.times, args.output))
     return 0
+
+
+def _summary(report, times: int, output: Path) -> str:
+    """One line: what this run generated and how fast, and the metrics over every source."""
+    new = report.sources - report.skipped
+    metrics = (f"e_pos {report.metrics.e_pos_cm:.2f} cm, d_pos {report.metrics.d_pos_cm:.2f} cm, "
+               f"e_rot {report.metrics.e_rot_deg:.2f} deg, d_rot {report.metrics.d_rot_deg:.2f} deg")
+    if new == 0:
+        return f"nothing to generate: all {report.skipped} sources were done before ({output}); {metrics}"
+    done_before = f" ({report.skipped} sources done before)" if report.skipped else ""
+    return (f"wrote {new * times} clips to {output}{done_before}: {metrics}, "
+            f"{report.frames_per_s:.0f} frames/s")
 
 
 

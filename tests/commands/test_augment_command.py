@@ -39,7 +39,7 @@ def test_train_then_resume(trained, tiny_dataset):
     assert [row["epoch"] for row in json.loads((trained / "log.json").read_text())] == [1, 2]
 
 
-def test_augment_dataset_split_is_resumable(trained, tiny_dataset, tmp_path):
+def test_augment_dataset_split_is_resumable(trained, tiny_dataset, tmp_path, capsys):
     out, report = tmp_path / "aug", tmp_path / "r.json"
     argv = ["augment", "--vae", str(trained / "vae.pt"), "--data", str(tiny_dataset), "--split", "test",
             "--times", "2", "--no-physics", "-o", str(out), "--report-json", str(report), "--no-progress",
@@ -53,9 +53,15 @@ def test_augment_dataset_split_is_resumable(trained, tiny_dataset, tmp_path):
     assert len(aug.files("test")) == 2 * n_test and not aug.files("train")
     first = aug.files("test")[0]
     assert first.name.endswith("_aug0.npz") and load_motion(first).num_frames == 70
+    first_summary = capsys.readouterr().out
+    assert f"wrote {2 * n_test} clips" in first_summary and "frames/s" in first_summary
     assert main(argv) == 0  # second run: nothing left to generate, same metrics
     again = json.loads(report.read_text())
     assert again["skipped"] == n_test and again["e_pos_cm"] == pytest.approx(r["e_pos_cm"])
+    assert again["generated_frames"] == 0 and again["frames_per_s"] is None  # no speed to report, not NaN
+    summary = capsys.readouterr().out
+    assert "nan" not in summary.lower(), summary
+    assert f"nothing to generate: all {n_test} sources were done before" in summary
 
 
 def test_augment_single_file(trained, tmp_path):
