@@ -182,9 +182,7 @@ def _stream(args: argparse.Namespace) -> int:
     check_devices(args)
     sinks = build_sinks(args)
     for sink in sinks:
-        check = getattr(sink, "check", None)
-        if check is not None:
-            check()  # e.g. --view without a display: said now, not after the model load
+        sink.check()  # e.g. --view without a display: said now, not after the model load
     estimator = load_estimator(args.model)
     calibration = load_calibration(args.calibration) if args.calibration else None
     flow = None

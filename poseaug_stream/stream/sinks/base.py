@@ -4,7 +4,8 @@ Same lifecycle as sources: ``open()`` / ``close()`` / ``is_open``, a context man
 :class:`~poseaug_stream.errors.NotConnectedError` when written to while closed. ``write(out)``
 gets every :class:`~poseaug_stream.stream.pipeline.PoseOutput` in order (filled frames included,
 ``out.filled`` set). Sinks that want the raw byte stream implement ``write_raw(bytes)``; sinks
-that show counters get the pipeline through ``bind(pipeline)`` before ``open()``.
+that show counters get the pipeline through ``bind(pipeline)`` before ``open()``; ``check()``
+reports early what would make ``open()`` fail.
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ class Sink(abc.ABC):
 
     def bind(self, pipeline) -> None:
         """Called by the pipeline before ``open()``; the default ignores it."""
+
+    def check(self) -> None:
+        """Raise now what would make ``open()`` fail for certain (a missing extra, no display for
+        a viewer), so a command can say it before loading a model or opening a device. The
+        default has nothing to check."""
 
     def open(self) -> None:
         if self._open_flag:

@@ -112,19 +112,21 @@ def test_the_viewer_is_found_next_to_the_interpreter(monkeypatch, tmp_path):
 
 @pytest.mark.skipif(find_viewer() is None, reason="the rerun viewer binary is not installed")
 @pytest.mark.parametrize("bind, expected", [("127.0.0.1", {"127.0.0.1"}), ("0.0.0.0", {"0.0.0.0"})])
-def test_web_viewer_listens_on_the_bind_address_only(bind, expected):
+def test_web_viewer_listens_on_the_bind_address_only(bind, expected, tmp_path):
     grpc_port, web_port = _free_port(), _free_port()
-    sink = RerunSink(view="web", bind=bind, port=grpc_port, web_port=web_port)
-    sink.open()
-    try:
-        proc = sink.viewer.proc
-        assert proc is not None and proc.poll() is None
-        assert listening_addresses(grpc_port) == expected and listening_addresses(web_port) == expected
-        assert sink.viewer.url == f"rerun+http://127.0.0.1:{grpc_port}/proxy"
-    finally:
-        sink.close()
+    sink = RerunSink(view="web", bind=bind, port=grpc_port, web_port=web_port, save_path=tmp_path / "v.rrd")
+    imu = walk_imu(0.5)
+    pipe = Pipeline(ReplaySource.from_imu(imu, speed=0), RecurrentDouble(), sinks=[sink])
+    proc = None
+    for _ in pipe.poses():
+        if proc is None:
+            proc = sink.viewer.proc
+            assert proc is not None and proc.poll() is None
+            assert listening_addresses(grpc_port) == expected and listening_addresses(web_port) == expected
+            assert sink.viewer.url == f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     assert proc.wait(5) is not None  # web mode: the server stops with the capture
-    assert listening_addresses(grpc_port) == set()
+    assert listening_addresses(grpc_port) == set() and listening_addresses(web_port) == set()
+    assert sink.frames_logged == imu.num_frames and (tmp_path / "v.rrd").stat().st_size > 5_000  # view + file
 
 
 @pytest.mark.skipif(find_viewer() is None, reason="the rerun viewer binary is not installed")
