@@ -274,15 +274,25 @@ def plot_loss_curve(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from matplotlib.ticker import MaxNLocator
+
     ep = [h["epoch"] for h in history]
     fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
     ax.plot(ep, [h["train_recon"] for h in history], "o-", ms=3, label="train recon (scheduled sampling)")
-    ax.plot(ep, [h["val_recon"] for h in history], "s-", ms=3, label="val recon (fully autoregressive)")
+    val = [h.get("val_recon") for h in history]
+    if any(v is not None and math.isfinite(v) for v in val):
+        ax.plot(ep, val, "s-", ms=3, label="val recon (fully autoregressive)")
+    else:  # every val sequence is shorter than a chunk (or there is none)
+        ax.plot([], [], "s-", ms=3, label="val recon: no validation chunks")
     ax.set_yscale("log")
     ax.set_xlabel("epoch")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))  # one epoch: a tick at 1, not 0.96..1.04
+    if ep:
+        ax.set_xlim(min(ep) - 0.5, max(ep) + 0.5)
     ax.set_ylabel("MSE of z-scored frame")
     ax2 = ax.twinx()
-    ax2.plot(ep, [h["teacher_p"] for h in history], ":", color="gray", label="teacher p")
+    # markers so that a single epoch still shows a point
+    ax2.plot(ep, [h["teacher_p"] for h in history], ":", marker=".", ms=4, color="gray", label="teacher p")
     ax2.set_ylim(-0.05, 1.05)
     ax2.set_ylabel("teacher-forcing p", color="gray")
     ax.legend(fontsize=8, loc="lower left")

@@ -75,16 +75,23 @@ def plot_learning_curve(history: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from matplotlib.ticker import MaxNLocator
+
     ep = [h["epoch"] for h in history]
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=100)
-    for k, spec in enumerate(STAGES):
+    for k, spec in enumerate(STAGES):  # markers: a run of one epoch still shows its points
         color = f"C{k}"
-        ax.plot(ep, [h.get(f"train_{spec.name}") for h in history], "-", color=color, label=spec.name)
+        ax.plot(ep, [h.get(f"train_{spec.name}") for h in history], "-", marker="o", ms=3, color=color,
+                label=spec.name)
         if any(h.get(f"val_{spec.name}") is not None for h in history):
-            ax.plot(ep, [h.get(f"val_{spec.name}") for h in history], "--", color=color)
+            ax.plot(ep, [h.get(f"val_{spec.name}") for h in history], "--", marker="x", ms=4, color=color)
+    for a in (ax, ax2):  # whole epochs (one epoch: a tick at 1, not 0.96..1.04)
+        a.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+        if ep:
+            a.set_xlim(min(ep) - 0.5, max(ep) + 0.5)
     ax.set_yscale("log")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("loss (solid train, dashed val)")
+    ax.set_ylabel("loss (solid/o train, dashed/x val)")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title("stage losses")
     for key, label, style in (("val_ang_deg", "angular (deg)", "o-"), ("val_sip_deg", "SIP (deg)", "s-"),

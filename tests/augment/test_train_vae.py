@@ -82,3 +82,20 @@ def test_validation_is_deterministic(frames, tmp_path):
     model = train_vae(frames, [], 60.0, tmp_path, cfg, progress=False, model_config=SMALL).model
     chunks = cut_chunks([model.normalizer.normalize(f) for f in frames], 10, None)
     assert validate(model, chunks, cfg) == validate(model, chunks, cfg)
+
+
+def test_loss_curve_of_one_epoch_shows_every_series(monkeypatch, tmp_path):
+    from poseaug_stream.augment.train_vae import plot_loss_curve
+    from tests.plot_checks import capture_figures, drawn_lines
+
+    figures = capture_figures(monkeypatch)
+    plot_loss_curve([{"epoch": 1, "train_recon": 0.5, "val_recon": 0.7, "teacher_p": 1.0}], tmp_path / "c.png")
+    ax, ax_p = figures[0].axes
+    assert drawn_lines(ax) == {"train recon (scheduled sampling)": 1, "val recon (fully autoregressive)": 1}
+    assert list(drawn_lines(ax_p).values()) == [1]  # teacher p
+    assert [t for t in ax.get_xticks() if 0.5 <= t <= 1.5] == [1.0]  # whole epochs only
+    # no validation data (val split shorter than a chunk): said in the legend, not an empty series
+    figures.clear()
+    plot_loss_curve([{"epoch": 1, "train_recon": 0.5, "val_recon": float("nan"), "teacher_p": 1.0}], tmp_path / "c.png")
+    assert drawn_lines(figures[0].axes[0]) == {"train recon (scheduled sampling)": 1,
+                                                "val recon: no validation chunks": 0}

@@ -78,3 +78,20 @@ def test_two_gloo_processes_follow_one(tiny_data, tmp_path):
                                 nprocs=2, join=True)
     np.testing.assert_allclose(_losses(tmp_path / "two"), _losses(tmp_path / "one"), rtol=1e-4)
     assert json.loads((tmp_path / "two" / "config.json").read_text())["world_size"] == 2
+
+
+def test_learning_curve_of_one_epoch_shows_every_stage(monkeypatch, tmp_path):
+    from poseaug_stream.mocap.model import STAGES
+    from poseaug_stream.mocap.run_files import plot_learning_curve
+    from tests.plot_checks import capture_figures, drawn_lines
+
+    figures = capture_figures(monkeypatch)
+    row = {"epoch": 1, "val_ang_deg": 30.0, "val_sip_deg": 40.0, "val_pos_cm": 10.0}
+    for k, spec in enumerate(STAGES):
+        row.update({f"train_{spec.name}": 0.3 + 0.1 * k, f"val_{spec.name}": 0.4 + 0.1 * k})
+    plot_learning_curve([row], tmp_path / "curve.png")
+    stages, pipeline = figures[0].axes
+    shown = drawn_lines(stages)
+    assert sum(shown.values()) == 2 * len(STAGES) and all(n == 1 for n in shown.values()), shown
+    assert sorted(drawn_lines(pipeline).values()) == [1, 1, 1]
+    assert [t for t in stages.get_xticks() if 0.5 <= t <= 1.5] == [1.0]
