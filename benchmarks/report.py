@@ -118,6 +118,24 @@ def _study(r: dict) -> list[Row]:
     return rows
 
 
+def _fuzz_protocol(r: dict) -> list[Row]:
+    t, load = r["totals"], r["load"]
+    return [
+        ("inputs (seeded)", f"{r['inputs']:,} in {r['streams']:,} streams of {r['inputs_per_stream']}",
+         f"{r['valid_crc_mutations']:,} valid-CRC field mutations over {len(r['targets'])} targets (seed {r['seed']})"),
+        ("streaming vs vectorised decoder mismatches", str(r["decoder_mismatches"]),
+         "frames and counters compared on every stream, random chunking and block sizes"),
+        ("uncaught exceptions", str(r["uncaught_exceptions"]), ""),
+        ("Pipeline (replay source) streams with unaccounted frames", str(r["pipeline_unaccounted_streams"]),
+         f"of {r['pipeline_streams']} streams run through the whole loop"),
+        ("frames seen", f"{t['frames_seen']:,}",
+         f"delivered {t['frames']:,}, malformed {t['malformed']:,}, CRC {t['crc_errors']:,}, COBS {t['cobs_errors']:,}, "
+         f"length {t['length_errors']:,}, version {t['version_errors']:,}, duplicates {t['duplicates']:,}"),
+        ("wall time", f"{r['wall_s']:.0f} s ({r['inputs_per_s']:,.0f} inputs/s)",
+         f"{load['described']} (quiet: {load['quiet']})"),
+    ]
+
+
 def _generic(r: dict) -> list[Row]:
     rows = []
     for k, v in sorted(r.items()):
@@ -134,6 +152,7 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
     "onnx.json": ("TransPose ONNX streaming inference", _onnx, "python benchmarks/bench_onnx.py"),
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
+    "fuzz_protocol.json": ("Wire protocol fuzz run (hostile device)", _fuzz_protocol, "python benchmarks/fuzz_protocol.py"),
 }
 
 
