@@ -75,12 +75,14 @@ def _command() -> str:
 
 @stoppable("what finished is kept: run the same command again to resume")
 def _run(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.report import TABLE_FILE, format_table
+    from poseaug_stream.mocap.experiment.report import TABLE_FILE, format_table, missing_line
     from poseaug_stream.mocap.experiment.runner import run_study
 
     results = run_study(_config(args), args.output, dip=args.dip, progress=not args.no_progress, command=_command())
     print(format_table(results, "test"))
     print(f"wrote {args.output / TABLE_FILE} and results.json; {len(results['failures'])} failed runs")
+    if missing_line(results):
+        print(missing_line(results))
     return 1 if results["failures"] else 0
 
 
@@ -107,10 +109,10 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.report import TABLE_FILE, write_report
+    from poseaug_stream.mocap.experiment.report import TABLE_FILE, missing_line, write_report
     from poseaug_stream.mocap.experiment.runner import StudyRunner
 
     runner = StudyRunner(_config(args), args.output, dip=args.dip, progress=False)
-    write_report(runner)
-    print(f"wrote {args.output / TABLE_FILE}")
+    results = write_report(runner)
+    print(f"wrote {args.output / TABLE_FILE}" + (f"; {missing_line(results)}" if missing_line(results) else ""))
     return 0

@@ -101,7 +101,7 @@ def format_table(results: dict[str, Any], test_set: str = "test") -> str:
             cells = [_fmt(s["abs"].get(m), 2) for m in metrics]
         else:
             cells = [_fmt(s["rel"].get(m), 1, " %", signed=True) for m in metrics]
-        name = v["label"] + (f" (σ = {v['sigma']:g})" if v["kind"] == "jitter" else "")
+        name = _arm_name(v)
         lines.append("| " + " | ".join([name, data_text] + cells) + " |")
     n = max((s["n"] for s in summary.values()), default=0)
     lines.append("")
@@ -164,7 +164,8 @@ def format_markdown(results: dict[str, Any]) -> str:
     elif results.get("profile") not in (None, "full"):
         out += [f"Profile `{results['profile']}` of the config (its `[profiles.{results['profile']}]` tables "
                 "merged over the main study's).", ""]
-    out += [f"- Command: `{results.get('command') or '(library call)'}`",
+    command = results.get("command")
+    out += ["- Command: " + (f"`{command}`" if command else "not recorded (run from Python)"),
             f"- Machine: {results['machine'].get('cpu')}, {results['machine'].get('usable_cores')} usable cores, "
             f"load average {results['machine'].get('load_average')} at the end; torch {results['machine'].get('torch')}",
             (f"- Ran {results['started']} to {results['finished']} (the last invocation)" if results.get("started")
@@ -196,6 +197,9 @@ def format_markdown(results: dict[str, Any]) -> str:
     src = format_sources(results)
     if src:
         out += ["", "## Augmented copies (fidelity: e_*, diversity: d_*)", "", src]
+    missing = format_missing(results)
+    if missing:
+        out += ["", missing]
     if results.get("failures"):
         out += ["", "## Failed runs", ""] + [f"- {f['run']}: {f['error']}" for f in results["failures"]]
     out += ["", "## Costs", "", format_costs(results), ""]
@@ -381,7 +385,8 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                             "copies": r.get("copies") or r.get("sequences"), "metrics": metrics,
                             "fallback_frames": r.get("fallback_frames") if kind == "physics" else None})
     data_rec = units.get("data", {})
-    command = runner.command or read_json_object(runner.root / RESULTS_FILE).get("command")  # a rewrite keeps it
+    # the study's own command line (a rewrite by `experiment report` keeps the run's)
+    command = runner.command or runner.state.command or read_json_object(runner.root / RESULTS_FILE).get("command")
     costs = stage_costs(units)
     costs["rates"] = measured_rates(units)
     return {
@@ -392,7 +397,69 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
         "stages": {k: {"status": r.get("status"), "result": r.get("result"), "spent": r.get("spent")}
                    for k, r in units.items() if not k.startswith(("run/", "dip/"))},
         "failures": failures or [], "costs": costs, "dip": None if runner.dip is None else str(runner.dip),
+        "missing": missing_runs(runner), "resume_command": command or default_command(runner),
     }
+
+
+def missing_runs(runner: "StudyRunner") -> list[dict[str, Any]]:
+    """Every planned run that is not ``done``: variant, label, seed, status ("not started" when it
+    has no record) and the error of a failed one."""
+    out = []
+    for v in runner.variants:
+        for seed in runner.config.study.seeds:
+            rec = runner.state.get(f"run/{v.key}/s{seed}") or {}
+            if rec.get("status") != "done":
+                out.append({"variant": v.key, "label": v.label, "seed": seed,
+                            "status": rec.get("status") or "not started", "error": rec.get("error")})
+    return out
+
+
+def default_command(runner: "StudyRunner") -> str:
+    """The command that runs (or resumes) ``runner``'s study, for a state that recorded none."""
+    import shlex
+
+    cfg = runner.config
+    flags = {"full": "", "quick": " --quick"}.get(cfg.profile, f" --profile {shlex.quote(cfg.profile)}")
+    return f"poseaug experiment run {shlex.quote(cfg.source)} -o {shlex.quote(str(runner.root))}{flags}"
+
+
+def _arm_name(v: dict[str, Any]) -> str:
+    return v["label"] + (f" (σ = {v['sigma']:g})" if v["kind"] == "jitter" else "")
+
+
+def format_missing(results: dict[str, Any]) -> str:
+    """The "Not finished" section: which arms and seeds have no result yet, and how to finish them."""
+    missing = results.get("missing") or []
+    if not missing:
+        return ""
+    total = len(results["variants"]) * len(results["config"]["study"]["seeds"])
+    in_table = set(results["summary"].get("test", {}))
+    lines = [f"## Not finished: {len(missing)} of {total} runs", "",
+             "The tables above are over the finished runs only.", ""]
+    for v in results["variants"]:
+        rows = [m for m in missing if m["variant"] == v["key"]]
+        if not rows:
+            continue
+        seeds = ", ".join(f"seed {m['seed']} ({m['status']}" + (f": {m['error']}" if m.get("error") else "") + ")"
+                          for m in rows)
+        lines.append(f"- {_arm_name(v)}: {seeds}" + ("" if v["key"] in in_table else "; not in the table"))
+    lines += ["", f"Finish them with `{results['resume_command']}` (it resumes: only what is missing runs)."]
+    return "\n".join(lines)
+
+
+def missing_line(results: dict[str, Any]) -> str:
+    """One line for the terminal: how many runs are not finished, which, and the command (or "")."""
+    missing = results.get("missing") or []
+    if not missing:
+        return ""
+    total = len(results["variants"]) * len(results["config"]["study"]["seeds"])
+    parts = []
+    for v in results["variants"]:
+        seeds = [str(m["seed"]) for m in missing if m["variant"] == v["key"]]
+        if seeds:
+            parts.append(f"{v['label']} seed{'s' if len(seeds) > 1 else ''} {', '.join(seeds)}")
+    return (f"{len(missing)} of {total} runs not finished ({', '.join(parts)}): "
+            f"finish them with `{results['resume_command']}`")
 
 
 def write_report(runner: "StudyRunner", started: str | None = None,

@@ -76,6 +76,7 @@ class StudyState:
     def __init__(self, path: Path):
         self.path = path
         self.units: dict[str, dict[str, Any]] = {}
+        self.command: str | None = None  # the command line of the last `experiment run` (for the report)
         if path.is_file():
             try:
                 data = json.loads(path.read_text(encoding="utf-8"))
@@ -84,6 +85,7 @@ class StudyState:
             if data.get("format") != STATE_FORMAT:
                 raise InputError(path, "format", f"not a study state (expected {STATE_FORMAT!r})")
             self.units = data.get("units", {})
+            self.command = data.get("command") if isinstance(data.get("command"), str) else None
 
     def get(self, key: str) -> dict[str, Any] | None:
         return self.units.get(key)
@@ -93,7 +95,8 @@ class StudyState:
         self.save()
 
     def save(self) -> None:
-        atomic_write_json(self.path, {"format": STATE_FORMAT, "version": 1, "units": self.units})
+        atomic_write_json(self.path, {"format": STATE_FORMAT, "version": 1, "command": self.command,
+                                      "units": self.units})
 
 
 class StudyLock:
@@ -242,6 +245,8 @@ class StudyRunner:
         if not (self.root / ".gitignore").is_file():
             atomic_write_text(self.root / ".gitignore", GITIGNORE)
         self.state = StudyState(self.root / STATE_FILE)
+        if command is not None:  # kept with the state: `experiment report` and a resume say what ran
+            self.state.command = command
         self.variants = plan_variants(config)
         self._data_fp = ""
         self._index = None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from poseaug_stream.mocap.experiment.report import (
@@ -97,3 +99,76 @@ def test_rates_and_estimate():
     stage = rates["physics_wall_s_per_frame"] * 1000
     assert two["total_s"] - stage == pytest.approx((one["total_s"] - stage) / 2)  # runs share, stages do not
     assert one["units"] == two["units"]
+
+
+STUDY_TOML = """
+[study]
+name = "partial"
+seeds = [0, 1]
+metrics = ["pos_cm", "ang_deg"]
+[data]
+kind = "dataset"
+path = "data"
+[[arms]]
+name = "NoAug"
+kind = "noaug"
+[[arms]]
+name = "Jitter"
+kind = "jitter"
+sigma = 0.05
+[[arms]]
+name = "Jitter 2"
+kind = "jitter"
+sigma = 0.1
+"""
+
+
+def _partial_study(tmp_path):
+    """A study folder whose run recorded its command and finished 3 of 6 runs."""
+    from poseaug_stream.mocap.experiment.config import load_config
+    from poseaug_stream.mocap.experiment.runner import StudyRunner
+
+    (tmp_path / "study.toml").write_text(STUDY_TOML)
+    out = tmp_path / "results"
+    runner = StudyRunner(load_config(tmp_path / "study.toml"), out, command="poseaug experiment run study.toml -o results")
+    metrics = {"pos_cm": 10.0, "ang_deg": 20.0}
+    for key in ("run/noaug/s0", "run/noaug/s1", "run/jitter/s0"):
+        runner.state.update(key, status="done", result={"test": metrics}, fingerprint="f")
+    runner.state.update("run/jitter/s1", status="interrupted", fingerprint="f")
+    runner.state.update("run/jitter-2/s0", status="failed", error="ValueError: boom", fingerprint="f")
+    return tmp_path / "study.toml", out
+
+
+def test_report_of_a_partial_study_names_what_is_missing_and_the_command(tmp_path, capsys):
+    from poseaug_stream.cli import main
+    from poseaug_stream.mocap.experiment.report import RESULTS_FILE, TABLE_FILE
+
+    config, out = _partial_study(tmp_path)
+    # `experiment report` is not the study's command: the report keeps the one the run recorded
+    assert main(["experiment", "report", str(config), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    md = (out / TABLE_FILE).read_text()
+    assert "- Command: `poseaug experiment run study.toml -o results`" in md and "library call" not in md
+    assert "## Not finished: 3 of 6 runs" in md
+    assert "- Jitter (σ = 0.05): seed 1 (interrupted)\n" in md
+    assert "- Jitter 2 (σ = 0.1): seed 0 (failed: ValueError: boom), seed 1 (not started); not in the table" in md
+    assert "NoAug" not in md.split("## Not finished")[1].split("\n\n")[2]
+    assert "Finish them with `poseaug experiment run study.toml -o results`" in md
+    results = json.loads((out / RESULTS_FILE).read_text())
+    assert [(m["variant"], m["seed"], m["status"]) for m in results["missing"]] == [
+        ("jitter", 1, "interrupted"), ("jitter-2", 0, "failed"), ("jitter-2", 1, "not started")]
+    assert "3 of 6 runs not finished (Jitter seed 1, Jitter 2 seeds 0, 1)" in printed
+    assert "poseaug experiment run study.toml -o results" in printed
+
+
+def test_report_without_a_recorded_command_says_how_to_run_it(tmp_path):
+    from poseaug_stream.mocap.experiment.config import load_config
+    from poseaug_stream.mocap.experiment.report import TABLE_FILE, write_report
+    from poseaug_stream.mocap.experiment.runner import StudyRunner
+
+    (tmp_path / "study.toml").write_text(STUDY_TOML)
+    runner = StudyRunner(load_config(tmp_path / "study.toml"), tmp_path / "r")
+    write_report(runner)
+    md = (tmp_path / "r" / TABLE_FILE).read_text()
+    assert "- Command: not recorded (run from Python)" in md
+    assert f"Finish them with `poseaug experiment run {tmp_path / 'study.toml'} -o {tmp_path / 'r'}`" in md
