@@ -30,15 +30,15 @@ is given). TransPose uses ``trans' = R_W @ trans``, which shifts the body by ``(
 from __future__ import annotations
 
 import logging
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from poseaug_stream.body.rotations import axis_angle_to_matrix
-from poseaug_stream.data.motion import MotionSequence
+from poseaug_stream.data.motion import MAX_FPS, MotionSequence
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.npz import npz_field, open_npz
 
 log = logging.getLogger(__name__)
 
@@ -59,10 +59,7 @@ def _get(data: Any, path: Path, key: str) -> np.ndarray:
     if key not in data.files:
         hint = " (AMASS shape.npz files hold only the body shape)" if key == "poses" else ""
         raise InputError(path, key, f"missing field{hint}")
-    try:
-        return data[key]
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(path, key, f"unreadable ({exc})") from exc
+    return npz_field(data, path, key)
 
 
 def _float_array(data: Any, path: Path, key: str, shape_ok, expect: str) -> np.ndarray:
@@ -87,7 +84,7 @@ def _gender(data: Any, path: Path) -> str:
         value = value.decode("latin-1")
     g = str(value).strip().lower()
     if g not in GENDERS:
-        raise InputError(path, "gender", f"must be one of {GENDERS}, got {g!r}")
+        raise InputError(path, "gender", f"must be one of {GENDERS}, got {g[:40]!r}")
     return g
 
 
@@ -98,8 +95,8 @@ def _frame_rate(data: Any, path: Path) -> float:
             if fps.size != 1 or not np.issubdtype(fps.dtype, np.number):
                 raise InputError(path, key, f"must be a number, got {fps!r}")
             fps = float(fps.reshape(()))
-            if not (np.isfinite(fps) and fps > 0):
-                raise InputError(path, key, f"must be positive, got {fps}")
+            if not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
+                raise InputError(path, key, f"must be positive and at most {MAX_FPS:g} Hz, got {fps}")
             return fps
     raise InputError(path, FRAME_RATE_KEYS[0], f"missing field (looked for {' or '.join(FRAME_RATE_KEYS)})")
 
@@ -124,15 +121,7 @@ def read_amass(path: str | Path, smpl_model: Any = None, **_: Any) -> MotionSequ
     unknown pose widths or a damaged file.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(path, None, f"not a readable .npz file ({exc})") from exc
-    if not hasattr(data, "files"):
-        raise InputError(path, None, "is a single .npy array, not an AMASS .npz archive")
-    with data:
+    with open_npz(path, expected="an AMASS .npz (poses, trans, betas, mocap_framerate) or our motion .npz") as data:
         poses = _float_array(data, path, "poses", lambda s: len(s) == 2, "(T, 72 | 156 | 165)")
         if poses.shape[1] not in AMASS_TO_SMPL24:
             raise InputError(path, "poses", f"width {poses.shape[1]} is none of SMPL 72, SMPL-H 156, SMPL-X 165")

@@ -13,7 +13,8 @@ from typing import Any
 
 from poseaug_stream.data.motion import FORMAT_NAME, MotionSequence, load_motion
 from poseaug_stream.errors import InputError
-from poseaug_stream.utils.npz import open_npz
+from poseaug_stream.utils.input_files import check_input_file
+from poseaug_stream.utils.npz import npz_format, open_npz
 
 # suffix -> "module:function"; readers take (path, **options) and return a MotionSequence.
 IMPORTERS: dict[str, str] = {
@@ -24,15 +25,13 @@ IMPORTERS: dict[str, str] = {
 
 
 def _is_own_npz(path: Path) -> bool:
-    with open_npz(path) as data:
-        return "format" in data.files and str(data["format"]) == FORMAT_NAME
+    with open_npz(path, expected="our motion .npz or an AMASS .npz") as data:
+        return npz_format(data, path) == FORMAT_NAME
 
 
 def read_any(path: str | Path, **options: Any) -> MotionSequence:
     """Read ``path`` with the reader its suffix selects, at the file's native frame rate."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
+    path = check_input_file(path)
     suffix = path.suffix.lower()
     if suffix == ".npz" and _is_own_npz(path):
         return load_motion(path)

@@ -20,11 +20,14 @@ from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_axis_a
 from poseaug_stream.body.skeleton import Skeleton, load_skeleton
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_savez
-from poseaug_stream.utils.npz import check_format, npz_field, npz_optional, open_npz
+from poseaug_stream.utils.npz import check_format, npz_field, npz_number, npz_optional, npz_string, open_npz
 
 FORMAT_NAME = "poseaug_stream.motion"
 SCHEMA_VERSION = 1
 _EXTRA_PREFIX = "extra__"
+# Optical mocap records at up to ~2 kHz; a rate above this is a damaged or hostile file (a
+# frame time of 1e-300 s made a clip of one output frame).
+MAX_FPS = 10_000.0
 
 
 @dataclass
@@ -64,8 +67,8 @@ class MotionSequence:
             raise InputError(src, "rotations", "contains NaN or Inf")
         if not np.isfinite(self.trans_m).all():
             raise InputError(src, "trans_m", "contains NaN or Inf")
-        if not (np.isfinite(self.fps) and self.fps > 0):
-            raise InputError(src, "fps", f"must be a positive number, got {self.fps}")
+        if not (np.isfinite(self.fps) and 0 < self.fps <= MAX_FPS):
+            raise InputError(src, "fps", f"must be a number in (0, {MAX_FPS:g}] Hz, got {self.fps}")
         self.fps = float(self.fps)
         if self.rest_joints_m is not None:
             self.rest_joints_m = np.asarray(self.rest_joints_m, dtype=np.float64)
@@ -126,23 +129,28 @@ def save_motion(path: str | Path, motion: MotionSequence) -> None:
 
 
 def load_motion(path: str | Path) -> MotionSequence:
-    """Read a motion written by :func:`save_motion`; raises :class:`InputError` naming the field."""
+    """Read a motion written by :func:`save_motion`; raises :class:`InputError` naming the file and the field."""
     path = Path(path)
-    with open_npz(path) as data:
+    with open_npz(path, expected=f"a motion .npz ({FORMAT_NAME!r}; 'poseaug motion import' reads AMASS .npz, "
+                                 "DIP-IMU .pkl and .bvh)") as data:
         check_format(data, path, FORMAT_NAME, SCHEMA_VERSION,
                      hint=" (use 'poseaug motion import' for other formats)")
         poses = npz_field(data, path, "poses", finite=True)
         if poses.ndim != 3 or poses.shape[1:] != (24, 3):
             raise InputError(path, "poses", f"must be (T, 24, 3), got {poses.shape}")
         extras = {k[len(_EXTRA_PREFIX):]: npz_field(data, path, k) for k in data.files if k.startswith(_EXTRA_PREFIX)}
-        return MotionSequence(
+        fields = dict(
             rotations=axis_angle_to_matrix(poses.astype(np.float64)),
-            trans_m=npz_field(data, path, "trans_m"),
-            fps=float(npz_field(data, path, "fps")),
-            gender=str(npz_field(data, path, "gender")),
-            betas=npz_optional(data, path, "betas"),
-            rest_joints_m=npz_optional(data, path, "rest_joints_m"),
-            name=str(npz_field(data, path, "name")),
-            source=str(npz_field(data, path, "source")),
+            trans_m=npz_field(data, path, "trans_m", finite=True),
+            fps=npz_number(data, path, "fps", positive=True),
+            gender=npz_string(data, path, "gender"),
+            betas=npz_optional(data, path, "betas", finite=True),
+            rest_joints_m=npz_optional(data, path, "rest_joints_m", finite=True),
+            name=npz_string(data, path, "name"),
+            source=npz_string(data, path, "source"),
             extras=extras,
         )
+    try:
+        return MotionSequence(**fields)
+    except InputError as exc:  # the record names the clip; the reader of a file names the file
+        raise InputError(path, exc.field, exc.reason) from None

@@ -19,7 +19,7 @@ import numpy as np
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_savez
-from poseaug_stream.utils.npz import check_format, npz_field, npz_optional, open_npz
+from poseaug_stream.utils.npz import check_format, npz_field, npz_number, npz_optional, npz_string, open_npz
 
 FORMAT_NAME = "poseaug_stream.imu"
 SCHEMA_VERSION = 1
@@ -111,15 +111,22 @@ def save_imu(path: str | Path, imu: ImuSequence) -> None:
 
 
 def load_imu(path: str | Path) -> ImuSequence:
-    """Read a file written by :func:`save_imu`; raises :class:`InputError` naming the field."""
+    """Read a file written by :func:`save_imu`; raises :class:`InputError` naming the file and the field."""
     path = Path(path)
-    with open_npz(path) as data:
+    with open_npz(path, expected=f"an IMU .npz ({FORMAT_NAME!r}, from 'poseaug imu synth')") as data:
         check_format(data, path, FORMAT_NAME, SCHEMA_VERSION)
-        return ImuSequence(
+        sites = npz_field(data, path, "sites")
+        if sites.ndim != 1 or sites.dtype.kind not in "US":
+            raise InputError(path, "sites", f"must be (S,) strings, got {sites.dtype} {sites.shape}")
+        fields = dict(
             ori=npz_field(data, path, "ori", finite=True), acc_m_s2=npz_field(data, path, "acc_m_s2", finite=True),
-            fps=float(npz_field(data, path, "fps")), frame=str(npz_field(data, path, "frame")),
-            sites=tuple(npz_field(data, path, "sites").tolist()), name=str(npz_field(data, path, "name")),
-            source=str(npz_field(data, path, "source")),
-            gyro_rad_s=npz_optional(data, path, "gyro_rad_s"),
-            timestamps_s=npz_optional(data, path, "timestamps_s"),
+            fps=npz_number(data, path, "fps", positive=True), frame=npz_string(data, path, "frame"),
+            sites=tuple(str(s) for s in sites.tolist()), name=npz_string(data, path, "name"),
+            source=npz_string(data, path, "source"),
+            gyro_rad_s=npz_optional(data, path, "gyro_rad_s", finite=True),
+            timestamps_s=npz_optional(data, path, "timestamps_s", finite=True),
         )
+    try:
+        return ImuSequence(**fields)
+    except InputError as exc:  # the record names the clip; the reader of a file names the file
+        raise InputError(path, exc.field, exc.reason) from None

@@ -147,12 +147,12 @@ def test_damaged_files(tmp_path):
         assert err.value.source == str(bad)
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"\x00" * 100)
-    with pytest.raises(InputError, match="not a readable .npz"):
+    with pytest.raises(InputError, match="not an .npz archive"):
         read_amass(garbage)
     with pytest.raises(InputError, match="no such file"):
         read_amass(tmp_path / "missing.npz")
     obj = tmp_path / "obj_poses.npz"
     np.savez(obj, poses=np.array([None] * 3, dtype=object), trans=np.zeros((3, 3)))
-    with pytest.raises(InputError, match="unreadable") as err:
+    with pytest.raises(InputError, match="pickled Python objects, which are never loaded") as err:
         read_amass(obj)  # object arrays would need pickle: refused
     assert err.value.field == "poses"
