@@ -142,8 +142,10 @@ def test_read_bvh_files(tmp_path):
     path = tmp_path / "a.bvh"
     path.write_text(SMALL)
     assert read_bvh(path).num_frames == 2
-    with pytest.raises(InputError, match="cannot read"):
+    with pytest.raises(InputError, match="no such file"):
         read_bvh(tmp_path / "missing.bvh")
+    with pytest.raises(InputError, match="is a directory"):
+        read_bvh(tmp_path)
     empty = tmp_path / "empty.bvh"
     empty.write_text("")
     with pytest.raises(InputError, match="unexpected end of file, expected HIERARCHY"):
@@ -152,3 +154,49 @@ def test_read_bvh_files(tmp_path):
     no_frames.write_text(SMALL.split("MOTION")[0] + "MOTION\nFrames: 0\nFrame Time: 0.01\n")
     with pytest.raises(InputError, match="no frames"):
         read_bvh(no_frames)
+
+
+def _chain(depth: int) -> str:
+    lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for i in range(depth):
+        lines += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * (depth + 1)
+    return "\n".join(lines + ["MOTION", "Frames: 1", "Frame Time: 0.02", " ".join(["10"] * (6 + 3 * depth))]) + "\n"
+
+
+def test_deep_hierarchies_parse_without_recursion_and_too_deep_ones_are_refused():
+    import sys
+
+    from poseaug_stream.data.bvh.parser import MAX_DEPTH
+
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(100)  # a recursive parser would die at depth ~100
+    try:
+        clip = parse_bvh_text(_chain(MAX_DEPTH - 2))
+    finally:
+        sys.setrecursionlimit(old)
+    assert len(clip.joints) == MAX_DEPTH  # root + chain + End Site
+    assert clip.parents[-1] == MAX_DEPTH - 2 and clip.names[-1] == f"j{MAX_DEPTH - 3}_end"
+    assert np.isfinite(clip.global_transforms()[1]).all()
+    with pytest.raises(InputError, match=f"nested more than {MAX_DEPTH} levels") as info:
+        parse_bvh_text(_chain(10_000), "deep.bvh")
+    assert info.value.field == f"line {5 + 4 * MAX_DEPTH - 3}"
+
+
+@pytest.mark.parametrize("old, new, reason", [
+    ("  OFFSET 0 10 0", "  OFFSET 0 1e308 0", "beyond +-1e+07 file units"),
+    ("10 20 30 90 0 0", "1e308 20 30 90 0 0", "frame 1 channel 0 is 1e308, beyond +-1e+07 file units"),
+    ("10 20 30 90 0 0", "10 20 30 1e308 0 0", "frame 1 channel 3 is 1e308, beyond +-1e+06 degrees"),
+    ("10 20 30 90 0 0", "10 20 30 1e999 0 0", "frame 1 channel 3 is 1e999"),
+    ("Frame Time: 0.0083333", "Frame Time: 1e-300", "frame time must be within [0.0001, 10) s, got 1e-300"),
+])
+def test_absurd_numbers_are_refused_with_the_line(old, new, reason):
+    with pytest.raises(InputError) as info:
+        parse_bvh_text(_broken(SMALL, old, new), "bad.bvh")
+    assert reason in info.value.reason
+    assert info.value.field.startswith("line ")
+
+
+def test_large_but_real_values_still_parse():
+    clip = parse_bvh_text(_broken(SMALL, "10 20 30 90 0 0", "10 20 30 7200 0 0"))  # 20 turns, unwrapped
+    np.testing.assert_allclose(clip.global_transforms()[0][1, 0], np.eye(3), atol=1e-9)

@@ -18,10 +18,19 @@ import numpy as np
 
 from poseaug_stream.body.rotations import euler_to_matrix
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import read_input_text
 
 _POS = {"xposition": 0, "yposition": 1, "zposition": 2}
 _ROT = {"xrotation": "X", "yrotation": "Y", "zrotation": "Z"}
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+# Limits that no motion capture reaches and that keep the maths finite: a value beyond them
+# is a damaged or hostile file (1e308 degrees or file units overflowed to NaN downstream).
+MAX_ANGLE_DEG = 1e6  # 2,777 turns: unwrapped angles of a spinning joint stay far below
+MAX_LENGTH = 1e7  # file units: 10 km in millimetres
+MIN_FRAME_TIME_S = 1e-4  # 10 kHz; optical mocap records at up to ~2 kHz
+MAX_FRAME_TIME_S = 10.0
+MAX_DEPTH = 256  # nesting levels; a full-body rig with fingers and a face is ~15 deep
+MAX_JOINTS = 4096  # joints and End Sites
 
 
 @dataclass(frozen=True)
@@ -167,10 +176,13 @@ def _floats(lines: _Lines, tok: list[str], n: int, what: str) -> tuple[float, ..
         raise lines.error(f"{what} has a non-number: {' '.join(tok[1:])!r}") from None
     if not all(np.isfinite(vals)):
         raise lines.error(f"{what} is not finite")
+    if max(abs(v) for v in vals) > MAX_LENGTH:
+        raise lines.error(f"{what} {' '.join(tok[1:])} is beyond +-{MAX_LENGTH:g} file units")
     return vals
 
 
-def _parse_joint(lines: _Lines, name: str, parent: int, joints: list[BvhJoint], ncols: list[int], end_site: bool) -> None:
+def _open_joint(lines: _Lines, name: str, parent: int, joints: list[BvhJoint], ncols: list[int], end_site: bool) -> None:
+    """Read a joint's ``{``, ``OFFSET`` and ``CHANNELS`` lines and append it to ``joints``."""
     tok = lines.next("{")
     if tok != ["{"]:
         raise lines.error(f"expected '{{' after joint {name!r}, got {' '.join(tok)!r}")
@@ -200,23 +212,43 @@ def _parse_joint(lines: _Lines, name: str, parent: int, joints: list[BvhJoint], 
             else:
                 raise lines.error(f"unknown or repeated channel {c!r} in joint {name!r}")
             ncols[0] += 1
-    me = len(joints)
+    if len(joints) >= MAX_JOINTS:
+        raise lines.error(f"more than {MAX_JOINTS} joints and End Sites; no body rig has that many")
     joints.append(BvhJoint(name, parent, offset, names, tuple(pos), tuple(rot), order, end_site))
-    while True:
+
+
+def _parse_hierarchy(lines: _Lines, root: str) -> tuple[list[BvhJoint], int]:
+    """The joint tree after ``ROOT name`` -> joints in file order and the channel count.
+
+    A loop over an explicit stack of the open joints, not recursion: nesting depth is limited
+    by :data:`MAX_DEPTH` with a message, never by Python's stack."""
+    joints: list[BvhJoint] = []
+    ncols = [0]
+    _open_joint(lines, root, -1, joints, ncols, False)
+    stack = [0]  # indices of the joints whose '}' is still to come
+    while stack:
+        me = stack[-1]
+        joint = joints[me]
         tok = lines.next("'}'")
         key = tok[0].upper()
         if tok == ["}"]:
-            return
-        if end_site:
-            raise lines.error(f"expected '}}' closing End Site of {joints[parent].name!r}, got {tok[0]!r}")
+            stack.pop()
+            continue
+        if joint.is_end_site:
+            raise lines.error(f"expected '}}' closing End Site of {joints[joint.parent].name!r}, got {tok[0]!r}")
         if key == "JOINT":
             if len(tok) < 2:
                 raise lines.error("JOINT needs a name")
-            _parse_joint(lines, " ".join(tok[1:]), me, joints, ncols, False)
+            name, end_site = " ".join(tok[1:]), False
         elif key == "END":
-            _parse_joint(lines, f"{name}_end", me, joints, ncols, True)
+            name, end_site = f"{joint.name}_end", True
         else:
-            raise lines.error(f"expected JOINT, End Site or '}}' in joint {name!r}, got {tok[0]!r}")
+            raise lines.error(f"expected JOINT, End Site or '}}' in joint {joint.name!r}, got {tok[0]!r}")
+        if len(stack) >= MAX_DEPTH:
+            raise lines.error(f"joints nested more than {MAX_DEPTH} levels deep; no body rig is")
+        _open_joint(lines, name, me, joints, ncols, end_site)
+        stack.append(len(joints) - 1)
+    return joints, ncols[0]
 
 
 def parse_bvh_text(text: str, source: str = "<bvh>") -> BvhClip:
@@ -229,9 +261,7 @@ def parse_bvh_text(text: str, source: str = "<bvh>") -> BvhClip:
     tok = reader.next("ROOT")
     if tok[0].upper() != "ROOT" or len(tok) < 2:
         raise reader.error(f"expected 'ROOT name', got {' '.join(tok)!r}")
-    joints: list[BvhJoint] = []
-    ncols = [0]
-    _parse_joint(reader, " ".join(tok[1:]), -1, joints, ncols, False)
+    joints, ncols = _parse_hierarchy(reader, " ".join(tok[1:]))
     tok = reader.next("MOTION")
     if tok[0].upper() == "ROOT":
         raise reader.error("more than one ROOT is not supported")
@@ -245,25 +275,38 @@ def parse_bvh_text(text: str, source: str = "<bvh>") -> BvhClip:
     if [t.lower() for t in tok[:2]] != ["frame", "time:"] or len(tok) != 3 or not _NUMBER.match(tok[2]):
         raise reader.error(f"expected 'Frame Time: seconds', got {' '.join(tok)!r}")
     frame_time = float(tok[2])
-    if not (0 < frame_time < 10):
-        raise reader.error(f"frame time must be within (0, 10) s, got {frame_time}")
-    channels = _parse_frames(reader, nframes, ncols[0])
+    if not (MIN_FRAME_TIME_S <= frame_time < MAX_FRAME_TIME_S):
+        raise reader.error(f"frame time must be within [{MIN_FRAME_TIME_S:g}, {MAX_FRAME_TIME_S:g}) s, got {frame_time:g}")
+    channels = _parse_frames(reader, nframes, ncols, _rotation_columns(joints, ncols))
     return BvhClip(tuple(joints), channels, frame_time, source)
 
 
-def _parse_frames(reader: _Lines, nframes: int, ncols: int) -> np.ndarray:
+def _rotation_columns(joints: list[BvhJoint], ncols: int) -> np.ndarray:
+    """(C,) bool: which channels are rotations (degrees) rather than positions (file units)."""
+    out = np.zeros(ncols, dtype=bool)
+    for j in joints:
+        out[list(j.rot_channels)] = True
+    return out
+
+
+def _limits(rot_cols: np.ndarray) -> np.ndarray:
+    return np.where(rot_cols, MAX_ANGLE_DEG, MAX_LENGTH)
+
+
+def _parse_frames(reader: _Lines, nframes: int, ncols: int, rot_cols: np.ndarray) -> np.ndarray:
     first = reader.i  # index of the first frame line
     body = [ln for ln in reader.lines[first:]]
-    # Fast path: one split of the whole block. Only when the count is off do we walk the lines
-    # to name the one that is wrong.
+    limit = _limits(rot_cols)
+    # Fast path: one split of the whole block. Only when a count or a value is off do we walk
+    # the lines to name the one that is wrong.
     flat = " ".join(body).split()
     if len(flat) == nframes * ncols:
         try:
-            values = np.array(flat, dtype=np.float64)
+            values = np.array(flat, dtype=np.float64).reshape(nframes, ncols)
         except ValueError:
             values = None
-        if values is not None and np.isfinite(values).all():
-            return values.reshape(nframes, ncols) if nframes else np.zeros((0, ncols))
+        if values is not None and np.isfinite(values).all() and (np.abs(values) <= limit).all():
+            return values if nframes else np.zeros((0, ncols))
     row = 0
     for k, ln in enumerate(body):
         tok = ln.split()
@@ -277,6 +320,12 @@ def _parse_frames(reader: _Lines, nframes: int, ncols: int) -> np.ndarray:
         for t in tok:
             if not _NUMBER.match(t):
                 raise reader.error(f"frame {row} has a non-number {t!r}", n)
+        vals = np.array(tok, dtype=np.float64)
+        bad = np.flatnonzero(~(np.abs(vals) <= limit))  # also catches 1e999 (inf)
+        if bad.size:
+            c = int(bad[0])
+            unit = f"+-{MAX_ANGLE_DEG:g} degrees" if rot_cols[c] else f"+-{MAX_LENGTH:g} file units"
+            raise reader.error(f"frame {row} channel {c} is {tok[c]}, beyond {unit}", n)
         row += 1
     raise reader.error(f"file ends after {row} frames, 'Frames:' says {nframes}", len(reader.lines))
 
@@ -284,10 +333,7 @@ def _parse_frames(reader: _Lines, nframes: int, ncols: int) -> np.ndarray:
 def read_bvh(path: str | Path) -> BvhClip:
     """Read and parse a BVH file (see :func:`parse_bvh_text`)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read ({exc.strerror or exc})") from exc
+    text = read_input_text(path, errors="replace")
     clip = parse_bvh_text(text, str(path))
     if clip.num_frames == 0:
         raise InputError(path, "MOTION", "no frames")

@@ -34,7 +34,7 @@ import numpy as np
 
 from poseaug_stream.body.kinematics import forward_kinematics, global_to_local
 from poseaug_stream.body.skeleton import PARENTS, Skeleton, load_skeleton
-from poseaug_stream.data.bvh.mapping import MappingSpec, ResolvedMapping, ancestors, load_mapping, resolve_mapping
+from poseaug_stream.data.bvh.mapping import MappingSpec, ResolvedMapping, load_mapping, resolve_mapping
 from poseaug_stream.data.bvh.parser import BvhClip, chain_transforms, read_bvh
 from poseaug_stream.data.bvh.quality import bone_direction_error_deg, foot_contacts, sole_heights
 from poseaug_stream.data.motion import MotionSequence
@@ -216,6 +216,15 @@ def retarget_clip(clip: BvhClip, mapping: ResolvedMapping | MappingSpec | None =
     Returns the motion at the clip's own rate.
     """
     m = mapping if isinstance(mapping, ResolvedMapping) else resolve_mapping(clip, mapping)
+    # The parser bounds every value, but products of bounded values can still overflow (a
+    # leg of 1e-150 units scales the body by 1e150): compute quietly, then refuse non-finite
+    # results by name instead of printing numpy RuntimeWarnings and importing NaN.
+    with np.errstate(all="ignore"):
+        return _retarget(clip, m, unit, height_m, gender, floor)
+
+
+def _retarget(clip: BvhClip, m: ResolvedMapping, unit: str | None, height_m: float | str | None, gender: str,
+              floor: str | None) -> RetargetResult:
     floor = floor or m.floor
     if floor not in ("auto", "source"):
         raise InputError(clip.source, "floor", f"must be 'auto' or 'source', got {floor!r}")
@@ -223,6 +232,8 @@ def retarget_clip(clip: BvhClip, mapping: ResolvedMapping | MappingSpec | None =
         raise InputError(clip.source, "unit", f"must be one of {', '.join(UNITS_M)}, got {unit!r}")
     fps = snap_fps(clip.fps)
     g_src, p_src = clip.global_transforms()
+    if not (np.isfinite(g_src).all() and np.isfinite(p_src).all()):
+        raise InputError(clip.source, "hierarchy", "forward kinematics of the offsets and channels is not finite")
     q_raw = _points(p_src, m)
     up = m.up_axis or _detect_up(q_raw, clip.source)
     rot_up = up_rotation(up)
@@ -253,19 +264,39 @@ def retarget_clip(clip: BvhClip, mapping: ResolvedMapping | MappingSpec | None =
     measured = _measured(m, qb, leg_src)
     shift = np.array([0.0, lift, 0.0])
     source_points = q * scale + shift
-    motion = MotionSequence(
-        rotations=global_to_local(glob), trans_m=motion_trans, fps=fps, gender=skel.gender,
-        rest_joints_m=None if height_m is None else skel.rest_joints_m.copy(),
-        name=Path(clip.source).stem, source=f"bvh:{m.name}:{Path(clip.source).name}",
-        extras={"foot_contact": contacts},
-    )
+    rotations = global_to_local(glob)
+    for field, value in (("rotations", rotations), ("root translation", motion_trans),
+                         ("source points", source_points[np.isfinite(q)])):
+        if not np.isfinite(value).all():
+            raise InputError(clip.source, "channels", f"retargeting gives non-finite {field} "
+                             f"(scale {scale:.3g} m per file unit): absurd offsets or channel values")
+    try:
+        motion = MotionSequence(
+            rotations=rotations, trans_m=motion_trans, fps=fps, gender=skel.gender,
+            rest_joints_m=None if height_m is None else skel.rest_joints_m.copy(),
+            name=Path(clip.source).stem, source=f"bvh:{m.name}:{Path(clip.source).name}",
+            extras={"foot_contact": contacts},
+        )
+    except InputError as exc:  # the record names the clip; name the file
+        raise InputError(clip.source, exc.field, exc.reason) from None
     # The source body is what hangs from the joint mapped to the pelvis; helpers above it (a
     # 'joint_Root' at the world origin) are not drawn.
-    body = np.array([m.point_a[0] in ancestors(clip.parents, i) for i in range(len(clip.joints))])
+    body = _subtree(clip.parents, int(m.point_a[0]))
     parents = np.where(body & np.isin(clip.parents, np.flatnonzero(body)), clip.parents, -1)
     joints_src = np.where(body[None, :, None], p_src * scale + shift, np.nan)
     return RetargetResult(motion, source_points, measured, m, unit, UNITS_M[unit], scale,
                           leg_src * UNITS_M[unit], up, base_label, fps, joints_src, parents, base_glob, qb * scale)
+
+
+def _subtree(parents: np.ndarray, top: int) -> np.ndarray:
+    """(J,) bool: ``top`` and its descendants (one pass: parents come before children)."""
+    out = np.zeros(len(parents), dtype=bool)
+    if top < 0:
+        return out
+    out[top] = True
+    for i in range(top + 1, len(parents)):
+        out[i] = parents[i] >= 0 and out[parents[i]]
+    return out
 
 
 def snap_fps(fps: float) -> float:
