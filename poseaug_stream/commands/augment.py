@@ -19,7 +19,11 @@ def _positive_int(text: str) -> int:
 
 def register(groups) -> None:
     g = groups.group("vae", "PoseAugment stage 1: the motion VAE")
-    p = g.add_parser("train", help="train the motion VAE on a dataset's train split (validation on its val split)")
+    p = g.add_parser("train", help="train the motion VAE on a dataset's train split (validation on its val split)",
+                     description="Train PoseAugment's motion VAE (stage 1) on DATA's train split, validated on its "
+                     "val split, into --out: vae.pt, train_state.safetensors (for --resume), log.csv/log.json and "
+                     "loss_curve.png, all written at the end of every epoch. Ctrl-C or SIGTERM stops it keeping the "
+                     "last finished epoch (exit 130/143); --resume continues from there.")
     p.add_argument("--data", required=True, type=Path, help="dataset folder from 'poseaug dataset build'")
     p.add_argument("--out", required=True, type=Path,
                    help="run folder: vae.pt, train_state.safetensors, logs, loss curve")
@@ -27,7 +31,8 @@ def register(groups) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its last epoch, with its saved settings "
                         "(--epochs may raise the total)")
-    p.add_argument("--seed", type=int, default=None, help="seed of every random draw (default 0)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the initial weights and of every random draw (chunk cuts, sampling; default 0)")
     p.add_argument("--batch-size", type=_positive_int, default=None, help="chunks per batch (default 64)")
     p.add_argument("--chunk-len", type=_positive_int, default=None, help="frames per chunk L (default 30)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default 3e-4)")
@@ -53,7 +58,8 @@ def register(groups) -> None:
                    help="posterior spread multiplier when sampling (1 = the paper; default 1.5, see GenerationConfig)")
     p.add_argument("--select-on", choices=("frame", "rotations"), default="frame",
                    help="best-of-N criterion: MSE over the z-scored frame, or over the joint rotations only")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the latent samples (the same seed and settings give the same copies; default 0)")
     p.add_argument("--no-physics", action="store_true",
                    help="skip stage 2 (the physics QP that removes the VAE's jitter); kinematic copies only")
     from poseaug_stream.commands.physics import add_physics_options
@@ -68,7 +74,10 @@ def register(groups) -> None:
     p.set_defaults(func=_augment)
 
     plot = groups.group("plot", "plots (PNG)")
-    p = plot.add_parser("augment", help="a clip and its augmented copies: stick figures and joint heights")
+    p = plot.add_parser("augment", help="a clip and its augmented copies: stick figures and joint heights",
+                        description="PNG of a source clip and its augmented copies: side-view stick figures at "
+                        "five instants (original black, copies coloured) and the height (Y, m) of the left wrist, "
+                        "right ankle and head over time (s).")
     p.add_argument("original", type=Path, help="source motion .npz")
     p.add_argument("copies", type=Path, nargs="+", help="augmented copies (<clip>_aug<k>.npz)")
     p.add_argument("-o", "--output", required=True, type=Path, help="PNG to write")

@@ -17,9 +17,12 @@ def register(groups) -> None:
                      description="Run every arm of CONFIG over its seeds into RESULTS_DIR: results.json, results.md "
                      "(NoAug absolute, the others relative, mean +- std over seeds), error_vs_factor_*.png, "
                      "each run's training log under runs/. Resumable: run the same command again after an "
-                     "interruption; only what is missing or changed runs.")
+                     "interruption; only what is missing or changed runs. Ctrl-C or SIGTERM stops it within "
+                     "seconds (running runs keep their last epoch, finished ones are recorded; exit 130/143); "
+                     "a second Ctrl-C stops at once.")
     p.add_argument("config", type=Path, metavar="CONFIG", help="study config (TOML), e.g. examples/experiment_bandai.toml")
-    p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR",
+                   help="the study's folder: state.json, results, runs/, vae/, cache/ (the same folder resumes)")
     p.add_argument("--quick", action="store_true",
                    help="the config's [quick] profile: generated motion, tiny budgets; checks the machinery, not the numbers")
     p.add_argument("--profile", default=None, metavar="NAME", help="the config's [profiles.NAME] merged over it")
@@ -32,25 +35,34 @@ def register(groups) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bars (log lines only)")
     p.set_defaults(func=_run)
 
-    p = g.add_parser("plan", help="the units a study will run, their sizes and (with --rates-from) a runtime estimate")
-    p.add_argument("config", type=Path, metavar="CONFIG")
+    p = g.add_parser("plan", help="the units a study will run, their sizes and (with --rates-from) a runtime estimate",
+                     description="List every unit CONFIG's study will run (VAE, augmentation, physics, each "
+                     "TransPose run) with its work (training frames x epochs, or output frames); with --rates-from, "
+                     "its CPU and wall minutes at the rates an earlier study measured. Prepares the data to know "
+                     "its sizes; trains nothing.")
+    p.add_argument("config", type=Path, metavar="CONFIG", help="study config (TOML)")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR",
                    help="where the data is prepared (the same folder 'run' will use)")
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--profile", default=None, metavar="NAME")
-    p.add_argument("--seeds", type=int, nargs="+", default=None)
+    p.add_argument("--quick", action="store_true", help="plan the config's [quick] profile")
+    p.add_argument("--profile", default=None, metavar="NAME", help="plan the config's [profiles.NAME]")
+    p.add_argument("--seeds", type=int, nargs="+", default=None, help="override the config's seeds")
     p.add_argument("--jobs", type=int, default=None, metavar="N", help="runs at once for the wall estimate")
     p.add_argument("--rates-from", type=Path, default=None, metavar="DIR",
                    help="a study's results folder whose measured costs (state.json) give the rates")
     p.set_defaults(func=_plan)
 
-    p = g.add_parser("report", help="rewrite results.json, results.md and the plots from a study's state")
-    p.add_argument("config", type=Path, metavar="CONFIG")
-    p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR")
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--profile", default=None, metavar="NAME")
-    p.add_argument("--seeds", type=int, nargs="+", default=None)
-    p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR")
+    p = g.add_parser("report", help="rewrite results.json, results.md and the plots from a study's state",
+                     description="Rewrite RESULTS_DIR's results.json, results.md and plots from its state.json "
+                     "(e.g. after an interrupted run): the tables are over the finished runs, and a 'Not finished' "
+                     "section names the arms and seeds still missing and the command that finishes them. "
+                     "Trains nothing.")
+    p.add_argument("config", type=Path, metavar="CONFIG", help="the study config the results were run with (TOML)")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR", help="the study's folder")
+    p.add_argument("--quick", action="store_true", help="the results are of the config's [quick] profile")
+    p.add_argument("--profile", default=None, metavar="NAME", help="the results are of the config's [profiles.NAME]")
+    p.add_argument("--seeds", type=int, nargs="+", default=None, help="the seeds the study was run with, if overridden")
+    p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR",
+                   help="include the DIP-IMU evaluations (the folder the study was run with)")
     p.set_defaults(func=_report)
 
 

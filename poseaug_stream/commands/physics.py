@@ -46,16 +46,22 @@ def register(groups) -> None:
     _add_config_args(p)
     p.set_defaults(func=_optimize)
 
-    p = g.add_parser("batch", help="optimise many motions in parallel (worker processes or Ray), resumable")
+    p = g.add_parser("batch", help="optimise many motions in parallel (worker processes or Ray), resumable",
+                     description="Physically optimise every input into OUTPUT_DIR/<name>.npz, one sequence per "
+                     "worker at a time; each output is written whole as its sequence finishes, and a rerun skips "
+                     "the outputs already optimised. Ctrl-C or SIGTERM stops the workers within seconds, keeping "
+                     "what was written (exit 130/143).")
     p.add_argument("inputs", nargs="+", type=Path, help="motion .npz files")
     p.add_argument("-o", "--output-dir", required=True, type=Path, help="folder for <name>.npz outputs")
-    p.add_argument("--executor", choices=("process", "ray", "serial"), default="process")
+    p.add_argument("--executor", choices=("process", "ray", "serial"), default="process",
+                   help="worker processes on this machine (default), Ray tasks, or this process only")
     p.add_argument("--workers", type=_positive_int, default=None,
                    help="worker processes (default: usable cores), or CPUs of a local Ray instance")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: running or local instance)")
     p.add_argument("--no-resume", action="store_true", help="redo outputs that already exist")
-    p.add_argument("--report-json", type=Path, default=None)
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--report-json", type=Path, default=None,
+                   help="write per-sequence and total jitter (100 m/s^3), frames/s, fallback frames, failures here")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_config_args(p)
     p.set_defaults(func=_batch)
 
