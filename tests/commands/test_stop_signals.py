@@ -101,3 +101,27 @@ def test_vae_train_stops_on_sigterm_and_resumes(tmp_path):
                             "--stop-after", "1"], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr[-2000:]
     assert [r["epoch"] for r in json.loads(log.read_text())] == list(range(1, len(epochs) + 2))
+
+
+def test_transpose_train_stops_on_sigterm_and_resumes(tmp_path):
+    data = write_swing_dataset(tmp_path / "data", n=6, seconds=2.0, split=(0.5, 0.25, 0.25))
+    run = tmp_path / "run"
+    common = ["--data", str(data), "--out", str(run), "--batch-size", "2", "--window", "60",
+              "--hidden", "16", "8", "16", "8", "16", "--threads", "1", "--no-progress"]
+    proc = _cli("transpose", "train", *common, "--epochs", "500")
+    log = run / "log.json"
+    _wait_for(lambda: log.is_file() and len(json.loads(log.read_text() or "[]")) >= 2, proc)
+    rc, err, exit_s = _stop(proc)
+    # 130 until cli.py maps StopRequested to its own code (128 + SIGTERM = 143); either is a clean stop
+    assert rc in (130, 143) and exit_s < 10, (rc, exit_s, err[-2000:])
+    assert "stopped in epoch" in err and "Traceback" not in err
+    assert _left(proc.pid) == []
+    from poseaug_stream.mocap.run_files import STATE_FILE, load_train_state
+
+    epochs = [r["epoch"] for r in json.loads(log.read_text())]
+    assert epochs == list(range(1, len(epochs) + 1)) and load_train_state(run / STATE_FILE)["epoch"] == epochs[-1]
+    again = subprocess.run([sys.executable, "-m", "poseaug_stream.cli", "transpose", "train", "--data", str(data),
+                            "--out", str(run), "--resume", "--epochs", str(epochs[-1] + 1), "--no-progress"],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert [r["epoch"] for r in json.loads(log.read_text())] == list(range(1, len(epochs) + 2))
