@@ -19,6 +19,11 @@ is started again from scratch. Runs go seed by seed (all variants of seed 0 firs
 cut short still has complete comparisons. A failed run is recorded and the others go on; a failed
 stage stops the study.
 
+Ctrl-C or SIGTERM (:mod:`poseaug_stream.utils.signals`): nothing more is started, the running
+units stop within seconds keeping their last epoch / clip group / sequence, a run that finished
+meanwhile is recorded as done, the others as interrupted, and no worker process is left (they
+also exit on their own when this process is killed). A second Ctrl-C stops at once.
+
 Layout of ``RESULTS_DIR``: ``state.json``, ``results.json``, ``results.md``, ``*.png``,
 ``runs/<variant>_s<seed>/`` (TransPose run: logs, learning curve, ``eval_*.json``, ``model.pt``),
 ``vae/<decoder>/`` (VAE logs, loss curve, ``vae.pt``), ``cache/`` (data, copies, IMU features)
