@@ -120,7 +120,7 @@ def handle_signals() -> Iterator[None]:
         yield
     finally:
         for s, h in previous.items():
-            signal.signal(s, h)
+            signal.signal(s, signal.SIG_DFL if h is None else h)  # None: a handler set outside Python
         _S.signum, _S.installed = None, 0
 
 
