@@ -30,10 +30,12 @@ def register(groups) -> None:
 
     p = g.add_parser("encode", help="turn an IMU .npz (frame='sensor') into a capture or a virtual_device recording")
     p.add_argument("file", type=Path, help="ImuSequence .npz written by 'poseaug imu ...'")
-    p.add_argument("-o", "--output", required=True, type=Path)
+    p.add_argument("-o", "--output", required=True, type=Path,
+                   help="file to write: wire bytes (--format capture) or a virtual_device recording (.pimu)")
     p.add_argument("--format", choices=("capture", "recording"), default="capture",
                    help="capture: protocol frames (.bin); recording: virtual_device input (.pimu)")
-    p.add_argument("--start-seq", type=int, default=0)
+    p.add_argument("--start-seq", type=int, default=0,
+                   help="sequence number of the first frame (taken mod 65536, as the u16 wire field wraps; default 0)")
     p.set_defaults(func=_encode)
 
 
