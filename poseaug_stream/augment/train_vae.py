@@ -42,7 +42,8 @@ from poseaug_stream.utils.atomic import atomic_path, atomic_write_json
 from poseaug_stream.utils import signals
 from poseaug_stream.utils.run_logs import write_epoch_logs
 from poseaug_stream.utils.signals import StopRequested
-from poseaug_stream.utils.state_files import read_state_file
+from poseaug_stream.utils.model_metadata import check_module_tensors
+from poseaug_stream.utils.state_files import optimizer_state, read_state_file
 
 log = logging.getLogger(__name__)
 
@@ -241,20 +242,18 @@ class TrainState:
 
 
 def load_train_state(path: str | Path) -> TrainState:
-    """Read ``train_state.safetensors`` (safetensors + JSON; nothing is unpickled)."""
+    """Read ``train_state.safetensors`` (safetensors + JSON; nothing is unpickled); a missing or
+    mistyped field raises InputError naming the file and the field."""
     meta, tensors = read_state_file(path, STATE_FORMAT)
+    model_config = meta.parsed("model_config", VAEConfig.from_json)
     model_tensors = {k[len("model."):]: v for k, v in tensors.items() if k.startswith("model.")}
-    state: dict[int, dict] = {}
-    for k, v in tensors.items():
-        if k.startswith("optim."):
-            _, idx, key = k.split(".", 2)
-            state.setdefault(int(idx), {})[key] = v
+    check_module_tensors(path, lambda: MotionVAE(model_config), model_tensors)
     return TrainState(
-        config=TrainConfig(**json.loads(meta["config"])),
-        model_config=VAEConfig(**json.loads(meta["model_config"])),
-        epoch=int(meta["epoch"]), step=int(meta["step"]), fps=float(meta["fps"]),
-        history=json.loads(meta["history"]), model_tensors=model_tensors,
-        optimizer_state={"state": state, "param_groups": json.loads(meta["param_groups"])},
+        config=meta.parsed("config", lambda d: TrainConfig(**d)),
+        model_config=model_config,
+        epoch=meta.integer("epoch", lo=0), step=meta.integer("step", lo=0), fps=meta.number("fps", lo=1e-3),
+        history=meta.json("history", kind=list), model_tensors=model_tensors,
+        optimizer_state={"state": optimizer_state(path, tensors), "param_groups": meta.json("param_groups", kind=list)},
     )
 
 

@@ -25,17 +25,21 @@ from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-from safetensors import safe_open
 from safetensors.torch import save_file
 from torch import nn
 
 from poseaug_stream.augment.representation import FRAME_SIZE, FrameNormalizer
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_path
+from poseaug_stream.utils.model_metadata import check_module_tensors
+from poseaug_stream.utils.state_files import read_safetensors
 
 CHECKPOINT_FORMAT = "poseaug_stream.vae"
 CHECKPOINT_SCHEMA_VERSION = 1
 DECODERS = ("poseaugment", "mvae")
+# What a config may claim (the paper's sizes are 240 / 40 / 6 / 64): checked before anything is
+# allocated, so a file claiming 2**20 cannot ask for terabytes.
+_SIZE_LIMITS = {"frame_size": 4096, "latent_size": 4096, "num_experts": 64, "gate_hidden": 4096}
 
 
 @dataclass(frozen=True)
@@ -55,12 +59,27 @@ class VAEConfig:
 
     def __post_init__(self) -> None:
         if self.decoder not in DECODERS:
-            raise ValueError(f"decoder must be one of {DECODERS}, got {self.decoder!r}")
-        for name in ("frame_size", "latent_size", "num_experts", "gate_hidden"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+            raise ValueError(f"decoder must be one of {DECODERS}, got {str(self.decoder)[:40]!r}")
+        for name, top in _SIZE_LIMITS.items():
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= top):
+                raise ValueError(f"{name} must be an integer in [1, {top}], got {str(v)[:40]}")
+        for name in ("logvar_min", "logvar_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+                raise ValueError(f"{name} must be a finite number, got {str(v)[:40]}")
         if not self.logvar_min < self.logvar_max:
             raise ValueError("logvar_min must be < logvar_max")
+
+    @classmethod
+    def from_json(cls, data: dict) -> "VAEConfig":
+        """A config from its JSON object; unknown or mistyped fields raise ValueError naming them."""
+        if not isinstance(data, dict):
+            raise ValueError(f"must be a JSON object, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"unknown fields {unknown[:5]}")
+        return cls(**data)
 
 
 class MixtureLinear(nn.Module):
@@ -111,7 +130,8 @@ class MotionVAE(nn.Module):
             )
             self.dec_hidden = MixtureLinear(config.num_experts, n2, n2)
             self.dec_out = MixtureLinear(config.num_experts, n2, n)
-        norm = normalizer or FrameNormalizer(torch.zeros(n), torch.ones(n))
+        # identity statistics on the CPU, also when built on the meta device (to size a file's model)
+        norm = normalizer or FrameNormalizer(torch.zeros(n, device="cpu"), torch.ones(n, device="cpu"))
         self.register_buffer("frame_mean", norm.mean.clone().float())
         self.register_buffer("frame_std", norm.std.clone().float())
 
@@ -187,29 +207,23 @@ class LoadedVAE:
 
 
 def load_vae(path: str | Path) -> LoadedVAE:
-    """Read a checkpoint written by :func:`save_vae` (safetensors; nothing is unpickled)."""
+    """Read a checkpoint written by :func:`save_vae` (safetensors; nothing is unpickled). Every
+    metadata field is type-checked and the tensors are matched against the config's shapes
+    before the model is allocated; errors name the file and the field."""
+    from poseaug_stream.data.motion import MAX_FPS
+
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(path, None, "no such file (expected RUN_DIR/vae.pt from 'poseaug vae train')")
-    try:
-        with safe_open(str(path), framework="pt") as fh:
-            meta = fh.metadata() or {}
-            tensors = {k: fh.get_tensor(k) for k in fh.keys()}
-    except Exception as exc:  # safetensors raises its own error types for malformed headers
-        raise InputError(path, None, f"not a safetensors VAE checkpoint ({exc})") from exc
-    if meta.get("format") != CHECKPOINT_FORMAT:
-        raise InputError(path, "format", f"expected {CHECKPOINT_FORMAT!r}, got {meta.get('format')!r}")
-    if int(meta.get("schema_version", "0")) > CHECKPOINT_SCHEMA_VERSION:
-        raise InputError(path, "schema_version", f"{meta['schema_version']} is newer than this toolkit reads")
-    try:
-        config = VAEConfig(**json.loads(meta["config"]))
-        fps = float(meta["fps"])
-        info = json.loads(meta.get("info", "{}"))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(path, "config", f"unreadable ({exc})") from exc
+    meta, tensors = read_safetensors(path, CHECKPOINT_FORMAT, "VAE checkpoint")
+    version = meta.integer("schema_version", default=CHECKPOINT_SCHEMA_VERSION, lo=1)
+    if version > CHECKPOINT_SCHEMA_VERSION:
+        raise InputError(path, "schema_version", f"{version} is newer than this toolkit reads ({CHECKPOINT_SCHEMA_VERSION})")
+    config = meta.parsed("config", VAEConfig.from_json)
+    fps = meta.number("fps", lo=1e-3, hi=MAX_FPS)
+    info = meta.json("info", default={}, kind=dict)
+    check_module_tensors(path, lambda: MotionVAE(config), tensors)
     model = MotionVAE(config)
-    missing, unexpected = model.load_state_dict(tensors, strict=False)
-    if missing or unexpected:
-        raise InputError(path, "tensors", f"missing {sorted(missing)}, unexpected {sorted(unexpected)}")
+    model.load_state_dict(tensors)
     model.eval()
     return LoadedVAE(model, fps, info)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.utils.machine import cpu_model
 
 
@@ -50,8 +51,7 @@ def bench_streaming(model_path: str | Path, *, ckpt: str | Path | None = None, f
     for name, value, low in (("frames", frames, 1), ("warmup", warmup, 0), ("threads", threads, 1)):
         if int(value) != value or value < low:
             raise InputError(None, name, f"must be an integer >= {low}, got {value}")
-    if not Path(model_path).is_file():
-        raise InputError(model_path, None, "no such ONNX model file")
+    check_input_file(model_path, "ONNX model file")
     streamer = OnnxPoseStreamer(model_path, threads=threads)
     if ckpt is not None:
         net, _ = load_model(ckpt)

@@ -53,6 +53,20 @@ from poseaug_stream.imu.transpose_input import INPUT_SIZE
 from poseaug_stream.mocap.joint_sets import FOOT_JOINTS, NUM_FULL, NUM_LEAF, NUM_REDUCED, REDUCED_JOINTS
 
 VARIANTS = ("online", "offline")
+# Sizes a config may claim: 16x the paper's largest hidden size (an LSTM stage of 4096 is
+# ~0.5 GB of weights) and 4x its layers. A file claiming more is hostile or damaged, and is
+# refused before anything is allocated (a hidden size of 2**20 asked for 17 TB).
+MAX_HIDDEN = 4096
+MAX_LAYERS = 8
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)) \
+        and bool(np.isfinite(v))
 
 
 @dataclass(frozen=True)
@@ -108,15 +122,22 @@ class TransPoseConfig:
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
-        hidden = tuple(int(h) for h in self.hidden)
-        if len(hidden) != len(STAGES) or min(hidden) < 1:
-            raise ValueError(f"hidden must be {len(STAGES)} positive sizes ({', '.join(STAGE_NAMES)}), got {self.hidden}")
-        object.__setattr__(self, "hidden", hidden)
-        if int(self.num_layers) != self.num_layers or self.num_layers < 1:
-            raise ValueError(f"num_layers must be a positive integer, got {self.num_layers}")
+        if isinstance(self.hidden, (str, bytes)) or not hasattr(self.hidden, "__len__") \
+                or len(self.hidden) != len(STAGES) or not all(_is_int(h) and 1 <= h <= MAX_HIDDEN for h in self.hidden):
+            raise ValueError(f"hidden must be {len(STAGES)} sizes in [1, {MAX_HIDDEN}] ({', '.join(STAGE_NAMES)}), "
+                             f"got {str(self.hidden)[:80]}")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        if not (_is_int(self.num_layers) and 1 <= self.num_layers <= MAX_LAYERS):
+            raise ValueError(f"num_layers must be an integer in [1, {MAX_LAYERS}], got {str(self.num_layers)[:40]}")
+        for name in ("dropout", "gravity_velocity", "vel_scale", "fps"):
+            if not _is_number(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite number, got {str(getattr(self, name))[:40]}")
         if not (0.0 <= self.dropout < 1.0):
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        lo, hi = (float(v) for v in self.prob_threshold)
+        pt = self.prob_threshold
+        if isinstance(pt, (str, bytes)) or not hasattr(pt, "__len__") or len(pt) != 2 or not all(map(_is_number, pt)):
+            raise ValueError(f"prob_threshold must be two numbers, got {str(pt)[:40]}")
+        lo, hi = (float(v) for v in pt)
         if not (0.0 <= lo < hi <= 1.0):
             raise ValueError(f"prob_threshold must be 0 <= lo < hi <= 1, got {self.prob_threshold}")
         object.__setattr__(self, "prob_threshold", (lo, hi))
@@ -131,7 +152,11 @@ class TransPoseConfig:
 
     @classmethod
     def from_json(cls, data: dict[str, Any] | str) -> "TransPoseConfig":
-        d = json.loads(data) if isinstance(data, str) else dict(data)
+        """A config from its JSON object (or text); ValueError names a bad field. Unknown keys
+        are ignored (files from newer versions); every known one is type- and size-checked."""
+        d = json.loads(data) if isinstance(data, str) else data
+        if not isinstance(d, dict):
+            raise ValueError(f"config must be a JSON object, got {type(d).__name__}")
         names = cls.__dataclass_fields__
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in names})
 
@@ -412,31 +437,18 @@ def save_model(path, net: TransPoseNet, extra: dict[str, Any] | None = None) -> 
 
 
 def load_model(path) -> tuple[TransPoseNet, dict[str, Any]]:
-    """Read a file written by :func:`save_model` -> (net in eval mode, its extra metadata)."""
-    from pathlib import Path
+    """Read a file written by :func:`save_model` -> (net in eval mode, its extra metadata).
 
-    from safetensors import safe_open
+    Every metadata field is checked (:class:`~poseaug_stream.utils.model_metadata.MetadataReader`)
+    and the tensors are matched against the config's shapes before the network is allocated."""
+    from poseaug_stream.utils.model_metadata import check_module_tensors
+    from poseaug_stream.utils.state_files import read_safetensors
 
-    from poseaug_stream.errors import InputError
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    try:
-        with safe_open(str(path), framework="pt") as fh:
-            meta = fh.metadata() or {}
-            tensors = {k: fh.get_tensor(k) for k in fh.keys()}
-    except Exception as exc:  # safetensors raises its own error types for malformed files
-        raise InputError(path, None, f"not a TransPose weights file ({exc})") from exc
-    if meta.get("format") != MODEL_FORMAT:
-        raise InputError(path, "format", f"expected {MODEL_FORMAT!r}, got {meta.get('format')!r}")
-    try:
-        config = TransPoseConfig.from_json(meta["config"])
-    except (KeyError, ValueError, TypeError) as exc:
-        raise InputError(path, "config", f"bad model config ({exc})") from exc
+    meta, tensors = read_safetensors(path, MODEL_FORMAT, "TransPose weights file")
+    config = meta.parsed("config", TransPoseConfig.from_json)
+    extra = meta.json("extra", default={}, kind=dict)
+    check_module_tensors(path, lambda: TransPoseNet(config), tensors)
     net = TransPoseNet(config)
-    missing, unexpected = net.load_state_dict(tensors, strict=False)
-    if missing or unexpected:
-        raise InputError(path, "tensors", f"do not match the config (missing {missing}, unexpected {unexpected})")
+    net.load_state_dict(tensors)
     net.eval()
-    return net, json.loads(meta.get("extra", "{}"))
+    return net, extra

@@ -40,8 +40,10 @@ from torch import nn
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.transpose_input import INPUT_SIZE
-from poseaug_stream.mocap.model import STAGE_NAMES, StreamState, TransPoseConfig, TransPoseNet, initial_state, step
+from poseaug_stream.mocap.model import STAGE_NAMES, STAGES, StreamState, TransPoseConfig, TransPoseNet, initial_state, step
 from poseaug_stream.utils.atomic import atomic_write_bytes
+from poseaug_stream.utils.input_files import check_input_file
+from poseaug_stream.utils.model_metadata import MetadataReader
 
 log = logging.getLogger(__name__)
 
@@ -220,6 +222,46 @@ def session_options(threads: int = 1):
     return so
 
 
+def state_shapes(config: TransPoseConfig) -> dict[str, tuple[int, ...]]:
+    """The stream state's entries and shapes (batch of one) that ``config`` implies."""
+    out: dict[str, tuple[int, ...]] = {}
+    for spec, h in zip(STAGES, config.hidden):
+        for hc in ("h", "c"):
+            out[f"{hc}.{spec.name}"] = (config.num_layers, 1, h)
+    return {**out, "last_feet": (1, 2, 3), "trans": (1, 3), "started": (1, 1)}
+
+
+def _check_state(doc: Any, config: TransPoseConfig) -> dict[str, tuple[int, ...]]:
+    """``poseaug.state`` must list exactly the entries and shapes the config implies (so the
+    buffers allocated from it are as small as the model)."""
+    want = state_shapes(config)
+    if not isinstance(doc, dict):
+        raise ValueError(f"must be a JSON object of entry -> shape, got {type(doc).__name__}")
+    if set(doc) != set(want):
+        raise ValueError(f"entries {sorted(doc)[:8]} are not those of the config {sorted(want)}")
+    for name, shape in want.items():
+        got = doc[name]
+        if not (isinstance(got, list) and tuple(got) == shape):
+            raise ValueError(f"{name} has shape {str(got)[:40]}, the config implies {list(shape)}")
+    return want
+
+
+def _check_graph(path: Path, session, shapes: dict[str, tuple[int, ...]]) -> None:
+    """The graph's inputs and outputs must be the ones the streamer binds, with those shapes."""
+    want_in = {"imu": (1, INPUT_SIZE), **{f"in.{n}": s for n, s in shapes.items()}}
+    want_out = {"local_rot": (1, 24, 3, 3), "contact_prob": (1, 2), **{f"out.{n}": s for n, s in shapes.items()}}
+    for kind, got, want in (("input", session.get_inputs(), want_in), ("output", session.get_outputs(), want_out)):
+        have = {a.name: a for a in got}
+        for name, shape in want.items():
+            if name not in have:
+                raise InputError(path, "graph", f"has no {kind} {name!r} (not a poseaug streaming export)")
+            dims = tuple(have[name].shape)
+            if have[name].type != "tensor(float)" or len(dims) != len(shape) or any(
+                    isinstance(d, int) and d != w for d, w in zip(dims, shape)):
+                raise InputError(path, "graph", f"{kind} {name!r} is {have[name].type} {list(dims)}, "
+                                 f"expected tensor(float) {list(shape)}")
+
+
 @dataclass
 class StreamFrame:
     """One output frame: local_rot (24, 3, 3), trans (3,) metres, contact_prob (2,) [left, right]."""
@@ -241,21 +283,21 @@ class OnnxPoseStreamer:
     def __init__(self, model_path: str | Path, *, threads: int = 1):
         import onnxruntime as ort
 
-        path = Path(model_path)
-        if not path.is_file():
-            raise InputError(path, None, "no such file")
+        path = check_input_file(model_path, "model file")
         try:
             self.session = ort.InferenceSession(str(path), session_options(threads), providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own types for unreadable models
-            raise InputError(path, None, f"not a loadable ONNX model ({exc})") from exc
-        meta = self.session.get_modelmeta().custom_metadata_map
-        if meta.get("poseaug.format") != ONNX_FORMAT:
-            raise InputError(path, "metadata", f"not a TransPose streaming model (expected {ONNX_FORMAT!r})")
-        self.config = TransPoseConfig.from_json(meta["poseaug.config"])
-        self._shapes: dict[str, list[int]] = json.loads(meta["poseaug.state"])
+            raise InputError(path, None, f"not a loadable ONNX model ({str(exc).splitlines()[0][:200]})") from None
+        meta = MetadataReader(path, self.session.get_modelmeta().custom_metadata_map, "ONNX metadata")
+        meta.require("poseaug.format", ONNX_FORMAT, hint=" (not a TransPose streaming model)")
+        self.config = meta.parsed("poseaug.config", TransPoseConfig.from_json)
+        if self.config.variant != "online":
+            raise InputError(path, "poseaug.config", "variant must be 'online' to stream frame by frame")
+        self._shapes: dict[str, tuple[int, ...]] = meta.parsed("poseaug.state", lambda d: _check_state(d, self.config))
         self._names = list(self._shapes)
-        self.float16_weights = meta.get("poseaug.float16_weights") == "true"
-        self.metadata = dict(meta)
+        _check_graph(path, self.session, self._shapes)
+        self.float16_weights = meta.flag("poseaug.float16_weights")
+        self.metadata = dict(meta.meta)
         self.path = path
         # Preallocated buffers bound once: the frame, the pose outputs and two state sets that
         # swap roles each frame (outputs of frame t are the inputs of frame t + 1), so a step

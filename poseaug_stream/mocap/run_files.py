@@ -18,7 +18,7 @@ import torch
 from poseaug_stream.mocap.model import STAGES, TransPoseNet
 from poseaug_stream.utils.atomic import atomic_path
 from poseaug_stream.utils.run_logs import write_epoch_logs
-from poseaug_stream.utils.state_files import read_state_file
+from poseaug_stream.utils.state_files import optimizer_state, read_state_file
 
 STATE_FILE = "train_state.safetensors"
 STATE_FORMAT = "poseaug_stream.transpose_train_state"
@@ -43,19 +43,16 @@ def save_train_state(path: Path, net: TransPoseNet, optimizer: torch.optim.Optim
 
 
 def load_train_state(path: str | Path) -> dict[str, Any]:
-    """Read ``train_state.safetensors`` -> dict(config, epoch, history, best, data, model, optimizer)."""
+    """Read ``train_state.safetensors`` -> dict(config, epoch, history, best, data, model, optimizer);
+    a missing or mistyped field raises InputError naming the file and the field."""
     meta, tensors = read_state_file(path, STATE_FORMAT)
-    state: dict[int, dict] = {}
-    for k, v in tensors.items():
-        if k.startswith("optim."):
-            _, idx, key = k.split(".", 2)
-            state.setdefault(int(idx), {})[key] = v
     from poseaug_stream.mocap.train import TrainConfig
 
-    return {"config": TrainConfig.from_json(json.loads(meta["config"])), "epoch": int(meta["epoch"]),
-            "history": json.loads(meta["history"]), "best": json.loads(meta["best"]), "data": json.loads(meta["data"]),
+    return {"config": meta.parsed("config", TrainConfig.from_json), "epoch": meta.integer("epoch", lo=0),
+            "history": meta.json("history", kind=list), "best": meta.json("best", kind=dict),
+            "data": meta.json("data", kind=dict),
             "model": {k[len("model."):]: v for k, v in tensors.items() if k.startswith("model.")},
-            "optimizer": {"state": state, "param_groups": json.loads(meta["param_groups"])}}
+            "optimizer": {"state": optimizer_state(path, tensors), "param_groups": meta.json("param_groups", kind=list)}}
 
 
 LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_sip_deg", "val_ang_deg", "val_pos_cm", "val_jitter",

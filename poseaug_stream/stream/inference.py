@@ -24,9 +24,9 @@ from typing import Protocol
 import numpy as np
 
 from poseaug_stream.body.skeleton import NUM_JOINTS, PARENTS
-from poseaug_stream.errors import InputError
 from poseaug_stream.imu.sites import load_sites
 from poseaug_stream.imu.transpose_input import INPUT_SIZE, transpose_input
+from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
 
@@ -124,7 +124,4 @@ def load_estimator(model: str | Path | None, threads: int = 1) -> PoseEstimator 
         return SensorBonePose()
     if str(model) in ("none", "sensors"):
         return SensorBonePose()
-    path = Path(model)
-    if not path.is_file():
-        raise InputError(path, None, "no such model file")
-    return OnnxPoseEstimator(path, threads)
+    return OnnxPoseEstimator(check_input_file(model, "model file"), threads)
