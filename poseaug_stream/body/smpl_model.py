@@ -18,7 +18,6 @@ ones are zero-padded.
 
 from __future__ import annotations
 
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,8 @@ import scipy.sparse as sp
 
 from poseaug_stream.body.skeleton import GENDERS, NUM_JOINTS, PARENTS, Skeleton, load_skeleton
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import check_input_file
+from poseaug_stream.utils.npz import npz_field, open_npz
 from poseaug_stream.utils.safe_pickle import ChumpyArray, safe_load_pickle
 
 NUM_POSE_FEATURES = 9 * (NUM_JOINTS - 1)  # 207
@@ -183,8 +184,8 @@ def _gender_from_name(path: Path) -> str:
 def _dense(path: Path, key: str, value: Any, ndim: int) -> np.ndarray:
     try:
         arr = np.asarray(value.value if isinstance(value, ChumpyArray) else value)
-    except ValueError as exc:
-        raise InputError(path, key, str(exc)) from exc
+    except (ValueError, TypeError) as exc:  # chumpy expressions and cycles, ragged sequences
+        raise InputError(path, key, str(exc).splitlines()[0][:300]) from None
     if sp.issparse(value):
         arr = value.toarray()
     if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.number):
@@ -194,19 +195,13 @@ def _dense(path: Path, key: str, value: Any, ndim: int) -> np.ndarray:
     return arr
 
 
-def _read_npz(path: Path) -> tuple[dict[str, Any], set[str]]:
-    """The arrays of an ``.npz`` and the keys skipped because they hold pickled objects."""
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            out, skipped = {}, set()
-            for k in data.files:
-                try:
-                    out[k] = data[k]
-                except ValueError:
-                    skipped.add(k)  # object arrays need pickle; required keys are reported below
-            return out, skipped
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(path, None, f"not a readable .npz file ({exc})") from exc
+_REQUIRED = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "f", "kintree_table")
+
+
+def _read_npz(path: Path) -> dict[str, Any]:
+    """The required arrays of an ``.npz`` (others, e.g. pickled priors, are never read)."""
+    with open_npz(path, expected="an SMPL model (.pkl, or .npz of its arrays)") as data:
+        return {k: npz_field(data, path, k) for k in _REQUIRED if k in data.files}
 
 
 def load_smpl(path: str | Path, gender: str | None = None) -> SMPLModel:
@@ -216,19 +211,14 @@ def load_smpl(path: str | Path, gender: str | None = None) -> SMPLModel:
     ``basicModel_m_lbs_10_207_0_v1.0.0.pkl``, ... ; otherwise neutral). Raises
     :class:`InputError` naming the key for missing or malformed fields.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    skipped: set[str] = set()
+    path = check_input_file(path)
     if path.suffix.lower() == ".npz":
-        raw, skipped = _read_npz(path)
+        raw = _read_npz(path)
     else:
         raw = safe_load_pickle(path, encoding="latin1")
         if not isinstance(raw, dict):
             raise InputError(path, None, f"expected a dict, got {type(raw).__name__}")
-    for key in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "f", "kintree_table"):
-        if key in skipped:
-            raise InputError(path, key, "stored as a pickled object, which .npz files are not read with; save it as a plain array")
+    for key in _REQUIRED:
         if key not in raw:
             raise InputError(path, key, "missing field")
     jreg = raw["J_regressor"]

@@ -41,6 +41,7 @@ from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.data.resample import slerp_matrices
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.utils.safe_pickle import safe_load_pickle
 
 log = logging.getLogger(__name__)
@@ -84,9 +85,7 @@ class DipSequence:
 
 
 def _load(path: Path) -> dict:
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    data = safe_load_pickle(path, encoding="latin1")
+    data = safe_load_pickle(check_input_file(path), encoding="latin1")
     if not isinstance(data, dict):
         raise InputError(path, None, f"expected a dict of arrays, got {type(data).__name__}")
     return data

@@ -32,6 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import DEFAULT_MAX_BYTES, read_input_bytes
 
 try:  # numpy >= 2 keeps the implementation in numpy._core; numpy.core is a deprecated alias
     from numpy._core import multiarray as _np_multiarray
@@ -66,16 +67,20 @@ class ChumpyArray:
     @property
     def value(self) -> np.ndarray:
         """The stored array (float64, as chumpy keeps it); ``ValueError`` for derived expressions."""
-        if "x" not in self.state:
-            terms = sorted(k for k in self.state if not k.startswith("_"))
-            raise ValueError(
-                f"{self.chumpy_class} is a chumpy expression (terms {terms}), not a stored array; "
-                "convert the model once with chumpy installed (e.g. np.array(ch_obj)) and save it as .npz"
-            )
-        x = self.state["x"]
-        if isinstance(x, ChumpyArray):
-            return x.value
-        return np.asarray(x)
+        obj, seen = self, set()
+        while isinstance(obj, ChumpyArray):  # a Ch may hold another Ch as its value: follow, without recursion
+            if id(obj) in seen:
+                raise ValueError(f"{self.chumpy_class} holds itself as its value (a cycle of chumpy objects), "
+                                 "not a stored array")
+            seen.add(id(obj))
+            if "x" not in obj.state:
+                terms = sorted(str(k) for k in obj.state if not str(k).startswith("_"))
+                raise ValueError(
+                    f"{obj.chumpy_class} is a chumpy expression (terms {terms[:8]}), not a stored array; "
+                    "convert the model once with chumpy installed (e.g. np.array(ch_obj)) and save it as .npz"
+                )
+            obj = obj.state["x"]
+        return np.asarray(obj)
 
     def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
         v = self.value
@@ -198,8 +203,19 @@ class _RestrictedUnpickler(pickle.Unpickler):
         raise InputError(self.source, None, f"pickle refers to forbidden global {module}.{name}")
 
 
-def _rebuild_sparse(obj: Any, seen: dict[int, Any]) -> Any:
+# The files we read are a dict of arrays whose chumpy/sparse states are dicts: a few levels.
+# Deeper nesting is hostile (the C unpickler builds any depth; walking it must not recurse away).
+MAX_NESTING = 64
+
+
+class _TooDeep(Exception):
+    pass
+
+
+def _rebuild_sparse(obj: Any, seen: dict[int, Any], depth: int = 0) -> Any:
     """Replace every SparseState in a tree of dicts/lists/tuples/chumpy states by a real matrix."""
+    if depth > MAX_NESTING:
+        raise _TooDeep()
     if isinstance(obj, SparseState):
         key = id(obj)
         if key not in seen:
@@ -210,15 +226,15 @@ def _rebuild_sparse(obj: Any, seen: dict[int, Any]) -> Any:
     if isinstance(obj, dict):
         seen[id(obj)] = obj
         for k in list(obj):
-            obj[k] = _rebuild_sparse(obj[k], seen)
+            obj[k] = _rebuild_sparse(obj[k], seen, depth + 1)
     elif isinstance(obj, list):
         seen[id(obj)] = obj
-        obj[:] = [_rebuild_sparse(v, seen) for v in obj]
+        obj[:] = [_rebuild_sparse(v, seen, depth + 1) for v in obj]
     elif isinstance(obj, tuple):
-        return tuple(_rebuild_sparse(v, seen) for v in obj)
+        return tuple(_rebuild_sparse(v, seen, depth + 1) for v in obj)
     elif isinstance(obj, ChumpyArray):
         seen[id(obj)] = obj
-        _rebuild_sparse(obj.state, seen)
+        _rebuild_sparse(obj.state, seen, depth + 1)
     return obj
 
 
@@ -228,7 +244,8 @@ _LOAD_ERRORS = (pickle.UnpicklingError, EOFError, ValueError, TypeError, Attribu
                 RecursionError)
 
 
-def safe_load_pickle(path_or_file: str | Path | BinaryIO, encoding: str = "latin1") -> object:
+def safe_load_pickle(path_or_file: str | Path | BinaryIO, encoding: str = "latin1",
+                     max_bytes: int = DEFAULT_MAX_BYTES) -> object:
     """Unpickle a file (path or binary file object) allowing only the globals listed in this module.
 
     ``encoding="latin1"`` reads Python 2 pickles (SMPL, DIP-IMU) so that numpy's raw array bytes
@@ -238,11 +255,7 @@ def safe_load_pickle(path_or_file: str | Path | BinaryIO, encoding: str = "latin
     """
     if isinstance(path_or_file, (str, Path)):
         source = str(path_or_file)
-        try:
-            data = Path(path_or_file).read_bytes()
-        except OSError as exc:
-            raise InputError(source, None, f"cannot read file ({exc.strerror or exc})") from exc
-        stream: BinaryIO = io.BytesIO(data)
+        stream: BinaryIO = io.BytesIO(read_input_bytes(path_or_file, max_bytes=max_bytes))
     else:
         source = str(getattr(path_or_file, "name", "<stream>"))
         stream = path_or_file
@@ -253,8 +266,11 @@ def safe_load_pickle(path_or_file: str | Path | BinaryIO, encoding: str = "latin
         return _rebuild_sparse(obj, {})
     except InputError:
         raise
+    except _TooDeep:
+        raise InputError(source, None, f"objects nested more than {MAX_NESTING} levels deep; "
+                                       "not an SMPL or DIP-IMU pickle") from None
     except _LOAD_ERRORS as exc:
-        raise InputError(source, None, f"not a readable pickle ({type(exc).__name__}: {exc})") from exc
+        raise InputError(source, None, f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})") from None
 
 
 __all__ = ["ChumpyArray", "SparseState", "safe_load_pickle"]

@@ -196,6 +196,6 @@ def test_npz_with_a_pickled_regressor_is_refused_clearly(tmp_path):
     arrays["J_regressor"] = np.array(ref["J_regressor"], dtype=object)  # a sparse matrix inside an object array
     path = tmp_path / "SMPL_MALE.npz"
     np.savez(path, **arrays)
-    with pytest.raises(InputError, match="pickled object") as err:
+    with pytest.raises(InputError, match="pickled Python objects, which are never loaded") as err:
         load_smpl(path)
     assert err.value.field == "J_regressor"

@@ -110,7 +110,7 @@ def test_truncated_real_pickle(tmp_path):
 
 
 def test_missing_file(tmp_path):
-    with pytest.raises(InputError, match="cannot read file"):
+    with pytest.raises(InputError, match="no such file"):
         safe_load_pickle(tmp_path / "nope.pkl")
 
 
@@ -198,3 +198,26 @@ def test_chumpy_private_names_are_forbidden(tmp_path):
     path.write_bytes(b"\x80\x02cchumpy.ch\n_private\n)R.")
     with pytest.raises(InputError, match="forbidden global chumpy.ch._private"):
         safe_load_pickle(path)
+
+
+def test_self_referencing_chumpy_object_is_an_error_not_a_recursion(tmp_path):
+    from tests.mocks.hostile_files import smpl_self_referencing_chumpy
+
+    data = safe_load_pickle(smpl_self_referencing_chumpy(tmp_path / "SMPL_MALE.pkl"))
+    ch = data["shapedirs"]
+    assert ch.state["x"] is ch
+    with pytest.raises(ValueError, match="holds itself as its value"):
+        ch.value
+
+
+def test_nesting_is_capped(tmp_path):
+    import pickle
+
+    from poseaug_stream.utils.safe_pickle import MAX_NESTING
+    from tests.mocks.hostile_files import nested_list, nested_list_pickle
+
+    ok = nested_list_pickle("a", MAX_NESTING - 2)(tmp_path / "ok.pkl")
+    assert safe_load_pickle(ok) == pickle.loads(ok.read_bytes()) == {"a": nested_list(MAX_NESTING - 3)}
+    deep = nested_list_pickle("a", 100_000)(tmp_path / "deep.pkl")
+    with pytest.raises(InputError, match=f"nested more than {MAX_NESTING} levels deep"):
+        safe_load_pickle(deep)
