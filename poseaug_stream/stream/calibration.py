@@ -48,6 +48,7 @@ from poseaug_stream.errors import InputError, PoseaugError
 from poseaug_stream.imu.frames import GRAVITY_M_S2, sensor_specific_force_to_global_free_acc
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES
 from poseaug_stream.utils.atomic import atomic_write_json
+from poseaug_stream.utils.input_files import read_input_text
 
 CALIBRATION_FORMAT = "poseaug_stream.calibration"
 CALIBRATION_VERSION = 1
@@ -252,7 +253,10 @@ class Calibration:
     def from_json(cls, doc: dict, source: str | Path | None = None) -> "Calibration":
         if doc.get("format") != CALIBRATION_FORMAT:
             raise InputError(source, "format", f"expected {CALIBRATION_FORMAT!r}, got {doc.get('format')!r}")
-        if int(doc.get("version", 0)) > CALIBRATION_VERSION:
+        version = doc.get("version", 0)
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise InputError(source, "version", f"must be an integer, got {str(version)[:40]}")
+        if version > CALIBRATION_VERSION:
             raise InputError(source, "version", f"newer than {CALIBRATION_VERSION}")
         try:
             return cls(np.array(doc["r_gi"], float), np.array(doc["r_sb"], float),
@@ -260,6 +264,8 @@ class Calibration:
                        str(doc.get("created", "")), dict(doc.get("info", {})))
         except KeyError as exc:
             raise InputError(source, str(exc.args[0]), "missing field") from None
+        except InputError as exc:  # the record says "calibration"; name the file
+            raise InputError(source, exc.field, exc.reason) from None
         except (TypeError, ValueError) as exc:
             raise InputError(source, None, f"malformed calibration ({exc})") from None
 
@@ -292,11 +298,9 @@ def save_calibration(path: str | Path, cal: Calibration) -> None:
 def load_calibration(path: str | Path) -> Calibration:
     """Read a file written by :func:`save_calibration`; InputError names what is wrong."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
     try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
+        doc = json.loads(read_input_text(path))
+    except (ValueError, RecursionError) as exc:  # RecursionError: nested too deep
         raise InputError(path, None, f"not a JSON file ({exc})") from None
     if not isinstance(doc, dict):
         raise InputError(path, None, "not a calibration object")

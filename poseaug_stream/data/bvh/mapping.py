@@ -29,6 +29,7 @@ from poseaug_stream.body.rotations import euler_to_matrix
 from poseaug_stream.body.skeleton import JOINT_NAMES, PARENTS
 from poseaug_stream.data.bvh.parser import BvhClip
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import read_input_text
 
 SMPL_INDEX = {n: i for i, n in enumerate(JOINT_NAMES)}
 # Heuristic role -> SMPL joint(s): (left, right) for sided roles, a single index for the centre.
@@ -168,10 +169,7 @@ def mapping_from_dict(data: Any, source: str = "<mapping>") -> MappingSpec:
 def load_mapping(path: str | Path) -> MappingSpec:
     """Read a mapping file (``.toml`` or ``.json``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read mapping ({exc.strerror or exc})") from exc
+    text = read_input_text(path, what="mapping file")
     try:
         if path.suffix.lower() == ".toml":
             try:
@@ -181,8 +179,9 @@ def load_mapping(path: str | Path) -> MappingSpec:
             data = tomllib.loads(text)
         else:
             data = json.loads(text)
-    except ValueError as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
-        raise InputError(path, None, f"not valid {path.suffix.lstrip('.').upper() or 'JSON'} ({exc})") from exc
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else exc
+        raise InputError(path, None, f"not valid {path.suffix.lstrip('.').upper() or 'JSON'} ({reason})") from None
     return mapping_from_dict(data, str(path))
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import read_input_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -419,11 +420,11 @@ def load_config(path: str | Path, quick: bool = False, profile: str | None = Non
     ``[profiles.NAME]`` one."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, None, "no such config file") from None
+        raw = tomllib.loads(read_input_text(path, what="config file"))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, None, f"not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(path, None, "not valid TOML (nested too deeply)") from None
     return parse_config(raw, path.resolve(), quick, profile)
 
 
