@@ -77,6 +77,8 @@ AUGMENT_VAE = ["augment", "--vae", "{f}", "--input", "{g.motion}", "-o", "{out}"
 CALIBRATION = ["stream", "--replay", "{g.imu}", "--model", "none", "--calibration", "{f}", "--seconds", "0.1", "--quiet"]
 MAPPING = ["motion", "import", "{g.bvh}", "--mapping", "{f}", "-o", "{out}.npz"]
 STUDY = ["experiment", "plan", "{f}", "-o", "{out}"]
+REPLAY = ["stream", "--replay", "{f}", "--model", "none", "--seconds", "0.1", "--quiet"]
+DECODE = ["protocol", "decode", "{f}"]
 
 TRANSPOSE_WEIGHTS = lambda g: g.weights  # noqa: E731
 VAE = lambda g: g.vae  # noqa: E731
@@ -236,10 +238,12 @@ PATH_COMMANDS = {
     "motion-info": MOTION_INFO, "motion-import-bvh": MOTION_IMPORT, "motion-import-pkl": MOTION_IMPORT,
     "plot-imu": PLOT_IMU, "stream-model": STREAM_MODEL, "bench-model": BENCH_MODEL, "eval-ckpt": EVAL_CKPT,
     "eval-smpl": EVAL_SMPL, "augment-vae": AUGMENT_VAE, "calibration": CALIBRATION, "mapping": MAPPING,
-    "study": STUDY,
+    "study": STUDY, "stream-replay-raw": REPLAY, "stream-replay-npz": REPLAY, "stream-replay-pimu": REPLAY,
+    "protocol-decode": DECODE,
 }
 _SUFFIX = {"motion-import-bvh": ".bvh", "motion-import-pkl": ".pkl", "stream-model": ".onnx", "bench-model": ".onnx",
-           "calibration": ".json", "mapping": ".json", "study": ".toml"}
+           "calibration": ".json", "mapping": ".json", "study": ".toml", "stream-replay-raw": ".raw",
+           "stream-replay-pimu": ".pimu", "protocol-decode": ".raw"}
 
 
 def _argv(template: list[str], f: Path, out: Path, good: h.GoodFiles) -> list[str]:

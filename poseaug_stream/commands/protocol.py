@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import read_input_bytes
 
 
 def register(groups) -> None:
@@ -44,9 +45,7 @@ def decode_summary(path: Path, hid: bool = False, streaming: bool = False) -> di
     from poseaug_stream.stream.protocol import HidReassembler, StreamDecoder, decode_capture
     from poseaug_stream.stream.protocol.hid import REPORT_LEN
 
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    data = path.read_bytes()
+    data = read_input_bytes(path)
     bad_reports = None
     if hid:
         if len(data) % REPORT_LEN:

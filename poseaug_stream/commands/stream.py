@@ -13,6 +13,7 @@ from pathlib import Path
 
 from poseaug_stream.commands import argtypes
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
 
@@ -114,8 +115,7 @@ def _replay_source(path: Path, speed: float):
     from poseaug_stream.stream.mock.files import load_replay
     from poseaug_stream.stream.sources import ReplaySource
 
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
+    check_input_file(path)
     if path.suffix in (".raw", ".bin"):
         return ReplaySource.from_file(path, speed=speed)
     return ReplaySource.from_imu(load_replay(path), speed=speed)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.imu.frames import global_free_acc_to_sensor_specific_force
 from poseaug_stream.imu.record import ImuSequence, load_imu
 
@@ -35,8 +36,7 @@ def load_replay(path: str | Path) -> ImuSequence:
     from poseaug_stream.stream.sinks.recorder import RECORDING_FORMAT, load_stream_recording
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
+    check_input_file(path)
     if path.suffix == ".npz":
         if _npz_format(path) == RECORDING_FORMAT:
             return load_stream_recording(path).imu_sequence()

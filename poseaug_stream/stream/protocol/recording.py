@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import read_input_bytes
 from poseaug_stream.stream.protocol.capture import _sequence_arrays, encode_imu_raw
 from poseaug_stream.stream.protocol.messages import (DEVICE_FLAG_HAS_GYRO, DEVICE_FLAG_STREAMING, MAX_SENSORS,
                                                      SITE_UNASSIGNED, STATUS_VALID, DeviceInfo, encode_message,
@@ -120,9 +121,7 @@ def save_recording(path: str | Path, rec: DeviceRecording) -> None:
 def load_recording(path: str | Path) -> DeviceRecording:
     """Read a ``.pimu`` file; raises :class:`InputError` naming the field that is wrong."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
-    data = path.read_bytes()
+    data = read_input_bytes(path)
     if len(data) < _HEADER.size:
         raise InputError(path, "header", f"file has {len(data)} bytes, the header alone is {_HEADER.size}")
     magic, version, n, flags, rate_mhz, count, sites = _HEADER.unpack_from(data)

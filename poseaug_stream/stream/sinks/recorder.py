@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.stream.sinks.base import Sink
 from poseaug_stream.utils.atomic import atomic_path, atomic_write_bytes
 
@@ -191,8 +192,7 @@ class StreamRecording:
 def load_stream_recording(path: str | Path) -> StreamRecording:
     """Read a recording, including segments a crash left un-merged."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "no such file")
+    check_input_file(path)
     try:
         main = _read_npz(path)
     except (OSError, ValueError, EOFError) as exc:
