@@ -185,9 +185,9 @@ def test_deep_hierarchies_parse_without_recursion_and_too_deep_ones_are_refused(
 
 @pytest.mark.parametrize("old, new, reason", [
     ("  OFFSET 0 10 0", "  OFFSET 0 1e308 0", "beyond +-1e+07 file units"),
-    ("10 20 30 90 0 0", "1e308 20 30 90 0 0", "frame 1 channel 0 is 1e308, beyond +-1e+07 file units"),
-    ("10 20 30 90 0 0", "10 20 30 1e308 0 0", "frame 1 channel 3 is 1e308, beyond +-1e+06 degrees"),
-    ("10 20 30 90 0 0", "10 20 30 1e999 0 0", "frame 1 channel 3 is 1e999"),
+    ("10 20 30 90 0 0", "1e308 20 30 90 0 0", "frame 1 channel 0 (Hips Xposition) is 1e308, beyond +-1e+07 file units"),
+    ("10 20 30 90 0 0", "10 20 30 1e308 0 0", "frame 1 channel 3 (Hips Zrotation) is 1e308, beyond +-1e+06 degrees"),
+    ("10 20 30 90 0 0", "10 20 30 1e999 0 0", "frame 1 channel 3 (Hips Zrotation) is 1e999"),
     ("Frame Time: 0.0083333", "Frame Time: 1e-300", "frame time must be within [0.0001, 10) s, got 1e-300"),
 ])
 def test_absurd_numbers_are_refused_with_the_line(old, new, reason):

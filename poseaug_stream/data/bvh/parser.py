@@ -277,7 +277,8 @@ def parse_bvh_text(text: str, source: str = "<bvh>") -> BvhClip:
     frame_time = float(tok[2])
     if not (MIN_FRAME_TIME_S <= frame_time < MAX_FRAME_TIME_S):
         raise reader.error(f"frame time must be within [{MIN_FRAME_TIME_S:g}, {MAX_FRAME_TIME_S:g}) s, got {frame_time:g}")
-    channels = _parse_frames(reader, nframes, ncols, _rotation_columns(joints, ncols))
+    labels = [f"{j.name} {c}" for j in joints for c in j.channel_names]  # columns are in joint order
+    channels = _parse_frames(reader, nframes, ncols, _rotation_columns(joints, ncols), labels)
     return BvhClip(tuple(joints), channels, frame_time, source)
 
 
@@ -293,7 +294,7 @@ def _limits(rot_cols: np.ndarray) -> np.ndarray:
     return np.where(rot_cols, MAX_ANGLE_DEG, MAX_LENGTH)
 
 
-def _parse_frames(reader: _Lines, nframes: int, ncols: int, rot_cols: np.ndarray) -> np.ndarray:
+def _parse_frames(reader: _Lines, nframes: int, ncols: int, rot_cols: np.ndarray, labels: list[str]) -> np.ndarray:
     first = reader.i  # index of the first frame line
     body = [ln for ln in reader.lines[first:]]
     limit = _limits(rot_cols)
@@ -325,7 +326,7 @@ def _parse_frames(reader: _Lines, nframes: int, ncols: int, rot_cols: np.ndarray
         if bad.size:
             c = int(bad[0])
             unit = f"+-{MAX_ANGLE_DEG:g} degrees" if rot_cols[c] else f"+-{MAX_LENGTH:g} file units"
-            raise reader.error(f"frame {row} channel {c} is {tok[c]}, beyond {unit}", n)
+            raise reader.error(f"frame {row} channel {c} ({labels[c]}) is {tok[c]}, beyond {unit}", n)
         row += 1
     raise reader.error(f"file ends after {row} frames, 'Frames:' says {nframes}", len(reader.lines))
 
