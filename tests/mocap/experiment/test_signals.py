@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from poseaug_stream.mocap.experiment.runner import STOP_GRACE_S
+from poseaug_stream.utils.signals import ORPHAN_GRACE_S, PARENT_POLL_S
 from tests.mocap.helpers import TINY_HIDDEN, write_swing_dataset
 
 EPOCHS = 10
@@ -169,7 +171,9 @@ def _check_stopped(out: Path, proc: subprocess.Popen, log: Path, t_signal: float
     exit_s = time.monotonic() - t_signal
     text = log.read_text()
     assert rc == code, text[-3000:]
-    assert exit_s < 10, f"exited {exit_s:.1f} s after the signal"
+    # seconds on a quiet machine; under the bound the workers stopped on their own (at the bound
+    # the parent kills them)
+    assert exit_s < STOP_GRACE_S, f"exited {exit_s:.1f} s after the signal"
     assert _no_process_left(proc.pid, 5.0) == []
     runs = _runs(out)
     assert "running" not in runs.values(), runs
@@ -217,7 +221,9 @@ def test_sigint_sigterm_sigkill_then_resume(tmp_path):
           proc, log)
     proc.kill()
     proc.wait(timeout=10)
-    assert _no_process_left(proc.pid, 4.0) == []
+    # ~2 s on a quiet machine (a worker finishes the checkpoint it is writing); the backstop is
+    # ORPHAN_GRACE_S after the worker noticed
+    assert _no_process_left(proc.pid, ORPHAN_GRACE_S + 2 * PARENT_POLL_S) == []
 
     # 4. the study finishes; what was done is not trained again
     done_before = {r: _log_mtime(out, r) for r, s in _runs(out).items() if s == "done"}
