@@ -324,3 +324,32 @@ def test_good_files_pass_the_same_commands(good, tmp_path, capsys):
     assert code == 0, err
     code, _, err, _ = run_hostile(capsys, _argv(BENCH_CKPT, good.weights, tmp_path / "bench", good))
     assert code == 0, err
+
+
+# one per kind of reader (each process pays the torch import, ~5 s)
+REAL_PROCESS = ["onnx-no-config", "bvh-deep-10000", "smpl-chumpy-self-reference", "motion-readme"]
+
+
+@pytest.mark.parametrize("case_id", REAL_PROCESS)
+def test_real_process_prints_one_line(case_id, good, tmp_path):
+    """The same through a real ``poseaug`` process: logging and warnings go to the real stderr
+    there (in-process, pytest captures them), and it still prints one line."""
+    import subprocess
+    import sys
+
+    case = next(c for c in CASES if c.id == case_id)
+    path = case.write(tmp_path / case.name, good)
+    proc = subprocess.run([sys.executable, "-m", "poseaug_stream.cli", *_argv(case.argv, path, tmp_path / "out", good)],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path, stdin=subprocess.DEVNULL)
+    assert_one_line_error(proc.returncode, proc.stderr, [], path, case.field, case.says)
+
+
+def test_real_process_does_not_block_on_a_fifo(tmp_path):
+    import subprocess
+    import sys
+
+    fifo = tmp_path / "m.bvh"
+    os.mkfifo(fifo)
+    proc = subprocess.run([sys.executable, "-m", "poseaug_stream.cli", "motion", "import", str(fifo), "-o",
+                           str(tmp_path / "o.npz")], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert_one_line_error(proc.returncode, proc.stderr, [], fifo, None, "is not a regular file (FIFO)")
