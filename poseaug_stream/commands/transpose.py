@@ -65,7 +65,11 @@ def register(groups) -> None:
                      "DATASET_DIR with synthetic IMU. With --data the synthetic IMU gets the noise the model was "
                      "trained with (read from the model file), so the scores are for the inputs it was made for; "
                      "--imu-noise none|realistic chooses another. The summary and the JSON name the noise used.")
-    p.add_argument("--ckpt", required=True, type=Path, help="RUN_DIR/model.pt")
+    model = p.add_mutually_exclusive_group(required=True)
+    model.add_argument("--ckpt", type=Path, help="RUN_DIR/model.pt (torch; the whole sequence at once)")
+    model.add_argument("--model", type=Path, metavar="MODEL.onnx",
+                       help="an exported online model (e.g. models/transpose_online.onnx), stepped frame by frame "
+                            "from a zero state per sequence, as 'poseaug stream' runs it")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--dip", type=Path, metavar="DIP_DIR", help="DIP-IMU folder (subjects s_09, s_10 are the test split)")
     src.add_argument("--data", type=Path, metavar="DATASET_DIR", help="dataset folder (synthetic IMU)")
@@ -160,7 +164,14 @@ def _eval(args: argparse.Namespace) -> int:
     from poseaug_stream.utils.atomic import atomic_write_json
 
     torch.set_num_threads(args.threads)
-    net, extra = load_model(args.ckpt)
+    if args.model is not None:
+        from poseaug_stream.mocap.predictors import OnnxPredictor
+
+        net = OnnxPredictor(args.model, threads=1)  # one intra-op thread: what the live loop uses
+        extra, source, variant = net.training, args.model, net.streamer.config.variant
+    else:
+        net, extra = load_model(args.ckpt)
+        source, variant = args.ckpt, net.config.variant
     smpl = None
     if args.smpl is not None:
         from poseaug_stream.body.smpl_model import load_smpl
@@ -169,10 +180,11 @@ def _eval(args: argparse.Namespace) -> int:
     if args.dip is not None:
         report = evaluate_dip(net, args.dip, smpl=smpl, progress=args.progress)
     else:
-        noise, why = _eval_noise(args.imu_noise, extra, args.ckpt)
+        noise, why = _eval_noise(args.imu_noise, extra, source)
         report = evaluate_dataset(net, args.data, args.split, noise, args.seed, smpl=smpl, progress=args.progress,
                                   imu_noise_from=why)
-    data = {**report.as_json(), "ckpt": str(args.ckpt), "variant": net.config.variant}
+    data = {**report.as_json(), "model": str(source), "runtime": "onnx" if args.model is not None else "torch",
+            "variant": variant}
     if args.output is not None:
         atomic_write_json(args.output, data)
     if args.json:

@@ -186,16 +186,19 @@ def training_imu_noise(extra: Mapping[str, Any], source: str | Path) -> str | No
 
 
 def evaluate_items(net, items: Iterable[EvalItem], smpl: Any = None, progress: bool = False) -> EvalReport:
-    """Run ``net`` over each item's whole sequence (:func:`~poseaug_stream.mocap.model.predict_sequence`)
-    and score it."""
+    """Run ``net`` over each item's whole sequence and score it. ``net`` is a TransPoseNet (the whole
+    sequence at once, :func:`~poseaug_stream.mocap.model.predict_sequence`) or any
+    :class:`~poseaug_stream.mocap.predictors.SequencePredictor`, e.g. an exported ONNX model stepped
+    frame by frame (:class:`~poseaug_stream.mocap.predictors.OnnxPredictor`)."""
     from tqdm import tqdm
 
-    from poseaug_stream.mocap.model import predict_sequence
+    from poseaug_stream.mocap.predictors import as_predictor
 
+    model = as_predictor(net)
     rows = []
     for item in tqdm(list(items) if progress else items, desc="eval", unit="seq", disable=not progress):
-        pred = predict_sequence(net, item.imu)
-        err = sequence_errors(pred.local_rot, item.true_local, skeleton=item.skeleton, fps=net.config.fps,
+        pred = model.predict(item.imu)
+        err = sequence_errors(pred.local_rot, item.true_local, skeleton=item.skeleton, fps=model.fps,
                               smpl=smpl, betas=item.betas, pred_trans=pred.trans, true_trans=item.true_trans)
         rows.append({"name": item.name, "frames": int(len(item.imu)), **err})
     return EvalReport(aggregate(rows), rows)
