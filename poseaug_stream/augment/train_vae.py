@@ -187,7 +187,8 @@ def train_epoch(model: MotionVAE, optimizer: torch.optim.Optimizer, chunks: torc
 def validate(model: MotionVAE, chunks: torch.Tensor, config: TrainConfig) -> dict:
     """Fully autoregressive pass over z-scored ``chunks`` with z = mu (deterministic)."""
     if chunks.shape[0] == 0:
-        return {"val_loss": float("nan"), "val_recon": float("nan"), "val_kl": float("nan")}
+        # no number rather than NaN: the training state's JSON is strict (and NaN reads as a value)
+        return {"val_loss": None, "val_recon": None, "val_kl": None}
     model.eval()
     sums = {"loss": 0.0, "recon": 0.0, "kl": 0.0}
     weight = 0
@@ -372,8 +373,9 @@ def train_vae(train_frames: list[torch.Tensor], val_frames: list[torch.Tensor], 
                        cpu_time_s=round(time.process_time() - c0, 2))
             if not all(math.isfinite(row[k]) for k in ("train_loss", "train_recon")):
                 raise FloatingPointError(f"training diverged in epoch {epoch + 1}: {row}")
-            log.info("epoch %d/%d  train recon %.4f kl %.3f  val recon %.4f  p %.2f  lr %.2e  %.0f s",
-                     epoch + 1, config.epochs, row["train_recon"], row["train_kl"], row["val_recon"],
+            log.info("epoch %d/%d  train recon %.4f kl %.3f  val recon %s  p %.2f  lr %.2e  %.0f s",
+                     epoch + 1, config.epochs, row["train_recon"], row["train_kl"],
+                     "-" if row["val_recon"] is None else f"{row['val_recon']:.4f}",
                      row["teacher_p"], row["lr"], row["epoch_time_s"])
             with signals.deferred():  # the epoch's checkpoint is written whole before a stop
                 history.append(row)

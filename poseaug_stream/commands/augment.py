@@ -133,9 +133,9 @@ def _train(args: argparse.Namespace) -> int:
                        data_info={"dataset": str(args.data)}, stop_after=args.stop_after,
                        resume_epochs=args.epochs if args.resume else None)
     last = result.history[-1] if result.history else {}
-    nan = float("nan")
-    print(f"wrote {args.out / 'vae.pt'}: epoch {last.get('epoch')}, train recon {last.get('train_recon', nan):.4f}, "
-          f"val recon {last.get('val_recon', nan):.4f}")
+    val = last.get("val_recon")
+    print(f"wrote {args.out / 'vae.pt'}: epoch {last.get('epoch')}, train recon {last['train_recon']:.4f}, "
+          + ("no validation chunks (every val clip is shorter than a chunk)" if val is None else f"val recon {val:.4f}"))
     return 0
 
 

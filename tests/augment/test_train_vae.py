@@ -96,6 +96,6 @@ def test_loss_curve_of_one_epoch_shows_every_series(monkeypatch, tmp_path):
     assert [t for t in ax.get_xticks() if 0.5 <= t <= 1.5] == [1.0]  # whole epochs only
     # no validation data (val split shorter than a chunk): said in the legend, not an empty series
     figures.clear()
-    plot_loss_curve([{"epoch": 1, "train_recon": 0.5, "val_recon": float("nan"), "teacher_p": 1.0}], tmp_path / "c.png")
+    plot_loss_curve([{"epoch": 1, "train_recon": 0.5, "val_recon": None, "teacher_p": 1.0}], tmp_path / "c.png")
     assert drawn_lines(figures[0].axes[0]) == {"train recon (scheduled sampling)": 1,
                                                 "val recon: no validation chunks": 0}
