@@ -77,6 +77,8 @@ AUGMENT_VAE = ["augment", "--vae", "{f}", "--input", "{g.motion}", "-o", "{out}"
 CALIBRATION = ["stream", "--replay", "{g.imu}", "--model", "none", "--calibration", "{f}", "--seconds", "0.1", "--quiet"]
 MAPPING = ["motion", "import", "{g.bvh}", "--mapping", "{f}", "-o", "{out}.npz"]
 STUDY = ["experiment", "plan", "{f}", "-o", "{out}"]
+PHYSICS_CONFIG = ["physics", "optimize", "{g.motion}", "-o", "{out}.npz", "--config", "{f}"]
+DATASET = ["dataset", "info", "{f}"]
 REPLAY = ["stream", "--replay", "{f}", "--model", "none", "--seconds", "0.1", "--quiet"]
 DECODE = ["protocol", "decode", "{f}"]
 
@@ -225,6 +227,19 @@ CASES = [
     Case("study-truncated", "s.toml", h.truncated(lambda g: g.study, 0.37), STUDY),
     Case("study-garbage", "s.toml", h.garbage, STUDY),
     Case("study-deep", "s.toml", h.text("a = " + "[" * 100_000), STUDY),
+    # --- physics config TOML
+    Case("physics-config-garbage", "p.toml", h.garbage, PHYSICS_CONFIG),
+    Case("physics-config-deep", "p.toml", h.text("a = " + "[" * 100_000), PHYSICS_CONFIG),
+    Case("physics-config-not-a-table", "p.toml", h.text("physics = 3\n"), PHYSICS_CONFIG, field="physics"),
+    Case("physics-config-unknown", "p.toml", h.text("[physics]\nbody_mass = 'heavy'\n"), PHYSICS_CONFIG),
+    # --- dataset index JSON
+    Case("dataset-index-list", "index.json", h.text("[]"), DATASET, field="format"),
+    Case("dataset-index-garbage", "index.json", h.garbage, DATASET),
+    Case("dataset-index-schema-text", "index.json",
+         h.text('{"format": "poseaug_stream.dataset", "schema_version": "one", "entries": []}'), DATASET,
+         field="schema_version"),
+    Case("dataset-index-entries-text", "index.json",
+         h.text('{"format": "poseaug_stream.dataset", "schema_version": 1, "entries": "abc"}'), DATASET, field="entries"),
 ]
 
 # Paths that are not regular files, through one command of each kind.
@@ -239,11 +254,11 @@ PATH_COMMANDS = {
     "plot-imu": PLOT_IMU, "stream-model": STREAM_MODEL, "bench-model": BENCH_MODEL, "eval-ckpt": EVAL_CKPT,
     "eval-smpl": EVAL_SMPL, "augment-vae": AUGMENT_VAE, "calibration": CALIBRATION, "mapping": MAPPING,
     "study": STUDY, "stream-replay-raw": REPLAY, "stream-replay-npz": REPLAY, "stream-replay-pimu": REPLAY,
-    "protocol-decode": DECODE,
+    "protocol-decode": DECODE, "physics-config": PHYSICS_CONFIG, "dataset-index": DATASET,
 }
 _SUFFIX = {"motion-import-bvh": ".bvh", "motion-import-pkl": ".pkl", "stream-model": ".onnx", "bench-model": ".onnx",
            "calibration": ".json", "mapping": ".json", "study": ".toml", "stream-replay-raw": ".raw",
-           "stream-replay-pimu": ".pimu", "protocol-decode": ".raw"}
+           "stream-replay-pimu": ".pimu", "protocol-decode": ".raw", "physics-config": ".toml", "dataset-index": ".json"}
 
 
 def _argv(template: list[str], f: Path, out: Path, good: h.GoodFiles) -> list[str]:

@@ -113,11 +113,16 @@ def _config(args: argparse.Namespace):
             import tomllib
         else:  # pragma: no cover
             import tomli as tomllib
+        from poseaug_stream.utils.input_files import read_input_text
+
         try:
-            data = tomllib.loads(args.config.read_text())
-        except (OSError, ValueError) as exc:
-            raise InputError(args.config, None, f"not a readable TOML file ({exc})") from exc
-        fields.update(data.get("physics", data))
+            data = tomllib.loads(read_input_text(args.config, what="config file"))
+        except (ValueError, RecursionError) as exc:  # RecursionError: nested too deeply
+            raise InputError(args.config, None, f"not a readable TOML file ({exc or 'nested too deeply'})") from None
+        section = data.get("physics", data)
+        if not isinstance(section, dict):
+            raise InputError(args.config, "physics", f"must be a table, got {type(section).__name__}")
+        fields.update(section)
     if args.mass_kg is not None:
         fields["body_mass_kg"] = args.mass_kg
     if args.position_target is not None:

@@ -37,6 +37,7 @@ from typing import Any, Iterable, Sequence
 
 from poseaug_stream.data.corpus import SourceSelection
 from poseaug_stream.errors import InputError, PoseaugError
+from poseaug_stream.utils.input_files import check_input_file, read_input_text
 from poseaug_stream.utils.atomic import atomic_write_json
 
 log = logging.getLogger(__name__)
@@ -241,15 +242,17 @@ def _index_json(config: BuildConfig, entries: dict[str, dict[str, Any]],
 
 
 def _read_index(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
+    if not path.exists():
         return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError(path, None, f"unreadable dataset index ({exc}); remove it to rebuild") from exc
-    if data.get("format") != FORMAT_NAME:
+        data = json.loads(read_input_text(path))
+    except (ValueError, RecursionError) as exc:
+        raise InputError(path, None, f"unreadable dataset index ({exc}); remove it to rebuild") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         raise InputError(path, "format", f"not a dataset index (expected {FORMAT_NAME!r})")
-    if int(data.get("schema_version", 0)) > SCHEMA_VERSION:
+    if not isinstance(data.get("schema_version", 0), int):
+        raise InputError(path, "schema_version", f"must be an integer, got {str(data['schema_version'])[:40]}")
+    if data.get("schema_version", 0) > SCHEMA_VERSION:
         raise InputError(path, "schema_version", f"index is version {data['schema_version']}, this toolkit reads <= {SCHEMA_VERSION}")
     return data
 
@@ -374,15 +377,18 @@ def _run(todo: list, workers: int, progress: bool):
 def load_dataset(path: str | Path) -> DatasetIndex:
     """Read a dataset folder (or its ``index.json``) built by :func:`build_dataset`."""
     path = Path(path)
+    if path.suffix != ".json" and path.exists() and not path.is_dir():
+        check_input_file(path)  # a FIFO or device is named as such
+        raise InputError(path, None, "is a file, not a dataset folder or its index.json")
     index = path if path.suffix == ".json" else path / INDEX_NAME
     data = _read_index(index)
     if data is None:
-        raise InputError(index, None, "no dataset index (build one with 'poseaug dataset build')")
+        raise InputError(index, None, "no such dataset index (build one with 'poseaug dataset build')")
     names = {f for f in DatasetEntry.__dataclass_fields__}
     try:
         entries = tuple(DatasetEntry(**{k: v for k, v in e.items() if k in names}) for e in data["entries"])
-    except (KeyError, TypeError) as exc:
-        raise InputError(index, "entries", f"malformed entry ({exc})") from exc
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise InputError(index, "entries", f"malformed entry ({exc})") from None
     selection = data.get("selection", {})
     return DatasetIndex(index.parent, data.get("config", {}), entries,
                         selection if isinstance(selection, dict) else {})

@@ -140,5 +140,5 @@ def test_collect_sources_globs_files_and_collisions(tmp_path, sources, monkeypat
         collect_sources([tmp_path / "nope"])
     with pytest.raises(ValueError, match="split"):
         BuildConfig(split=(0.5, 0.2, 0.2))
-    with pytest.raises(InputError, match="no dataset index"):
+    with pytest.raises(InputError, match="no such dataset index"):
         load_dataset(tmp_path)
