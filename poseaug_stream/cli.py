@@ -147,14 +147,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from poseaug_stream.utils.signals import exit_code, handle_signals
+
     try:
-        return int(args.func(args) or 0)
+        # SIGTERM stops a command as Ctrl-C does (checkpoint kept, children stopped); a second
+        # signal exits at once. Exit code 128 + the signal number (130 Ctrl-C, 143 SIGTERM).
+        with handle_signals():
+            return int(args.func(args) or 0)
     except PoseaugError as exc:
         print(f"poseaug: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("poseaug: interrupted", file=sys.stderr)
-        return 130
+        return exit_code(exc)
 
 
 if __name__ == "__main__":
