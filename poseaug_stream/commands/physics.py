@@ -185,9 +185,12 @@ def _batch(args: argparse.Namespace) -> int:
     out["executor"] = args.executor
     if args.report_json is not None:
         atomic_write_json(args.report_json, out)
+    jitter = ("jitter n/a" if out["jitter_in"] is None or out["jitter_out"] is None
+              else f"jitter {out['jitter_in']:.2f} -> {out['jitter_out']:.2f}")
+    speed = ("nothing optimised in this run (no speed measured)" if out["frames_per_s"] is None
+             else f"{out['frames_per_s']:.0f} frames/s per worker")
     print(f"{out['sequences'] - out['skipped']} optimised, {out['skipped']} already done, {out['failed']} failed; "
-          f"{out['frames']} frames, jitter {out['jitter_in']:.2f} -> {out['jitter_out']:.2f}, "
-          f"{out['fallback_frames']} fallback frames, {out['frames_per_s']:.0f} frames/s per worker")
+          f"{out['frames']} frames, {jitter}, {out['fallback_frames']} fallback frames, {speed}")
     return 1 if report.failed else 0
 
 

@@ -59,8 +59,12 @@ def test_batch_and_the_augment_hook(walk_file, tmp_path, capsys):
             "--report-json", str(report)]
     assert main(args) == 0
     assert json.loads(report.read_text())["sequences"] == 1
+    capsys.readouterr()
     assert main(args) == 0                                   # resumed: nothing left to do
-    assert json.loads(report.read_text())["skipped"] == 1
+    again = json.loads(report.read_text())
+    assert again["skipped"] == 1 and again["frames_per_s"] is None  # no speed measured: null, not NaN
+    printed = capsys.readouterr().out
+    assert "nan" not in printed and "nothing optimised in this run" in printed
     # The hook a stage 1 command calls on the files it wrote (in place, resumable).
     p = argparse.ArgumentParser()
     add_physics_options(p)

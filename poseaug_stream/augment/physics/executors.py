@@ -67,10 +67,10 @@ class BatchReport:
         done = [s for s in self.sequences if not s.skipped]
         frames = sum(s.frames for s in self.sequences)
 
-        def mean(attr: str) -> float:
+        def mean(attr: str) -> float | None:  # None, not NaN: the report is JSON (NaN is not)
             items = [(getattr(s, attr), s.frames) for s in self.sequences if math.isfinite(getattr(s, attr))]
             n = sum(f for _, f in items)
-            return sum(v * f for v, f in items) / n if n else float("nan")
+            return sum(v * f for v, f in items) / n if n else None
 
         return {
             "sequences": len(self.sequences), "skipped": sum(s.skipped for s in self.sequences),
@@ -78,8 +78,9 @@ class BatchReport:
             "fallback_frames": sum(s.fallback_frames for s in self.sequences),
             "jitter_in": mean("jitter_in"),
             "jitter_out": mean("jitter_out"),
+            # None when this run optimised nothing (every file done before): no speed was measured
             "frames_per_s": (sum(s.frames for s in done) / sum(s.seconds for s in done)
-                             if done and sum(s.seconds for s in done) > 0 else float("nan")),
+                             if done and sum(s.seconds for s in done) > 0 else None),
             "wall_s": round(self.wall_s, 3),
             "per_sequence": [asdict(s) for s in self.sequences],
             "errors": [{"name": n, "error": e} for n, e in self.failed],
