@@ -116,7 +116,8 @@ def _run_c(args, imu, faults) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m poseaug_stream.stream.mock",
+    # no option prefixes, as the poseaug command: a script's --loop must not silently mean --loops
+    parser = argparse.ArgumentParser(prog="python -m poseaug_stream.stream.mock", allow_abbrev=False,
                                      description="play an IMU file through the protocol on a pty")
     add_arguments(parser)
     args = parser.parse_args(argv)

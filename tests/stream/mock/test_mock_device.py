@@ -187,3 +187,11 @@ def test_load_replay_accepts_every_imu_file(tmp_path):
         got = load_replay(tmp_path / name)
         assert got.frame == "sensor" and got.sites == imu.sites and got.num_frames == imu.num_frames
         np.testing.assert_allclose(got.acc_m_s2, imu.acc_m_s2, atol=0.01)
+
+
+def test_module_entry_point_refuses_option_prefixes(capsys):
+    from poseaug_stream.stream.mock.cli import main as mock_main
+
+    with pytest.raises(SystemExit) as exc:
+        mock_main(["--replay", "x.npz", "--link", "/tmp/x", "--loop", "2"])  # --loops, abbreviated
+    assert exc.value.code == 2 and "unrecognized arguments: --loop" in capsys.readouterr().err
