@@ -53,6 +53,12 @@ from poseaug_stream.utils.input_files import read_input_text
 CALIBRATION_FORMAT = "poseaug_stream.calibration"
 CALIBRATION_VERSION = 1
 ROOT_SITE = "pelvis"
+# Loaded matrices must be rotations to this tolerance (JSON keeps ~16 digits; the slack allows
+# files written by other tools in float32).
+_ROTATION_TOL = 1e-5
+# An acceleration offset is a sensor bias measured standing still, well under 1 g in practice;
+# past 10 g it is a broken or hostile file, not a bias.
+_MAX_ACC_OFFSET_M_S2 = 98.1
 
 
 class CalibrationError(PoseaugError):
@@ -215,6 +221,14 @@ class Calibration:
             arr = np.asarray(getattr(self, name), dtype=np.float64)
             if arr.shape != shape or not np.isfinite(arr).all():
                 raise InputError("calibration", name, f"must be finite {shape}, got {arr.shape}")
+            if name != "acc_offset_m_s2":  # a calibration file is untrusted: its matrices must be rotations
+                with np.errstate(over="ignore", invalid="ignore"):  # 1e308 entries: inf/nan, refused below
+                    err = float(np.abs(np.swapaxes(arr, -1, -2) @ arr - np.eye(3)).max())
+                if not err <= _ROTATION_TOL or (np.linalg.det(arr) <= 0).any():
+                    raise InputError("calibration", name, f"is not a rotation (|R^T R - I| = {err:.3g}, or det <= 0)")
+            elif np.abs(arr).max() > _MAX_ACC_OFFSET_M_S2:
+                raise InputError("calibration", name, f"an offset of {np.abs(arr).max():.3g} m/s^2 is not a sensor "
+                                 f"bias (limit {_MAX_ACC_OFFSET_M_S2:g})")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "sites", tuple(self.sites))

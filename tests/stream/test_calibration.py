@@ -185,3 +185,25 @@ def test_save_load_round_trip_and_bad_files(tmp_path, rng):
         load_calibration(tmp_path / "missing.json")
     with pytest.raises(InputError, match="r_sb"):
         Calibration(np.eye(3), np.zeros((5, 3, 3)), np.zeros((6, 3)))
+
+
+def test_a_calibration_file_must_hold_rotations_and_plausible_offsets(tmp_path, rng):
+    import json
+
+    good = Calibration(_random_rotations(rng, 1)[0], _random_rotations(rng, 6), rng.normal(0, 0.2, (6, 3)))
+    save_calibration(tmp_path / "cal.json", good)
+    doc = json.loads((tmp_path / "cal.json").read_text())
+    cases = {
+        "r_gi": [[1e308, 0, 0], [0, 1, 0], [0, 0, 1]],            # finite, not a rotation
+        "r_sb": (np.asarray(doc["r_sb"]) * 1.01).tolist(),         # scaled by 1 %
+        "acc_offset_m_s2": (np.asarray(doc["acc_offset_m_s2"]) + 500.0).tolist(),
+    }
+    for field, value in cases.items():
+        path = tmp_path / f"bad_{field}.json"
+        path.write_text(json.dumps({**doc, field: value}))
+        with pytest.raises(InputError) as err:
+            load_calibration(path)
+        assert str(path) in str(err.value) and field in str(err.value)
+    mirrored = np.diag([1.0, 1.0, -1.0])  # orthonormal but a reflection
+    with pytest.raises(InputError, match="not a rotation"):
+        Calibration(mirrored, _random_rotations(rng, 6), np.zeros((6, 3)))
