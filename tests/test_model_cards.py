@@ -1,0 +1,48 @@
+"""Every shipped model card's metrics table is the one benchmarks/model_cards.py made from the shipped file."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from tests.conftest import REPO_ROOT
+
+RESULTS = REPO_ROOT / "benchmarks" / "results" / "model_cards.json"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("model_cards", REPO_ROOT / "benchmarks" / "model_cards.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_shipped_model_has_a_card_whose_table_is_the_measured_one():
+    cards = _script()
+    measured = json.loads(RESULTS.read_text())["models"]
+    models = sorted(p.name for p in (REPO_ROOT / "models").glob("*.onnx"))
+    assert models and sorted(measured) == models  # no shipped model without measured rows
+    for name, rows in measured.items():
+        card = (REPO_ROOT / "models" / name).with_suffix(".md").read_text(encoding="utf-8")
+        table = card.split(cards.BEGIN, 1)[1].split(cards.END, 1)[0].strip()
+        assert table == cards.card_table(rows), f"{name}: card table differs from {RESULTS.name}; rerun the script"
+        assert {r["imu_noise"] for r in rows} == {"none", "realistic"}
+        assert "python benchmarks/model_cards.py" in card  # the card names the command that re-makes it
+
+
+def test_update_card_replaces_only_between_the_markers(tmp_path):
+    cards = _script()
+    card = tmp_path / "m.md"
+    card.write_text(f"# title\nbefore\n{cards.BEGIN}\nold table\n{cards.END}\nafter\n")
+    row = {"test_set": "generated", "imu_noise": "none", "sequences": 2, "frames": 1234, "sip_deg": 1.0,
+           "ang_deg": 2.0, "pos_cm": 3.0, "jitter": 4.0, "jitter_gt": 5.0, "tran_err_1s_cm": None}
+    assert cards.update_card(card, cards.card_table([row]))
+    text = card.read_text()
+    assert text.startswith("# title\nbefore\n") and text.endswith(f"{cards.END}\nafter\n")
+    assert "| generated test (2 clips, 1,234 frames) | none | 1.00 | 2.00 | 3.00 | 4.00 | 5.00 | n/a |" in text
+    assert "old table" not in text
+    (tmp_path / "plain.md").write_text("no markers")
+    assert not cards.update_card(tmp_path / "plain.md", "x")
+    assert (tmp_path / "plain.md").read_text() == "no markers"
