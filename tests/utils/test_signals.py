@@ -26,6 +26,7 @@ def test_stop_requested_carries_its_signal_across_processes():
 
 def test_sigterm_raises_at_once_or_at_the_end_of_a_deferred_block():
     steps = []
+    before = signal.getsignal(signal.SIGTERM)  # not always SIG_DFL: e.g. ray.init() installs its own
     with signals.handle_signals():
         with pytest.raises(StopRequested) as info:
             with signals.deferred():
@@ -36,7 +37,7 @@ def test_sigterm_raises_at_once_or_at_the_end_of_a_deferred_block():
         assert info.value.signum == signal.SIGTERM and steps == ["bookkeeping finished"]
         assert signals.stop_requested() == signal.SIGTERM
     # outside the block: the previous handler is back and the request is forgotten
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL and signals.stop_requested() is None
+    assert signal.getsignal(signal.SIGTERM) is before and signals.stop_requested() is None
     with signals.handle_signals():
         with pytest.raises(StopRequested) as info:
             os.kill(os.getpid(), signal.SIGINT)
