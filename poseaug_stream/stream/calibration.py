@@ -61,6 +61,24 @@ _ROTATION_TOL = 1e-5
 _MAX_ACC_OFFSET_M_S2 = 98.1
 
 
+def _rotation_problem(r: np.ndarray) -> str | None:
+    """Why ``(..., 3, 3)`` matrices are not rotations (to ``_ROTATION_TOL``), or None."""
+    if r.size == 0:  # no sensors yet (a stream that has not described itself)
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):  # entries of 1e308: inf/nan, refused below
+        err = float(np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max())
+    if not err <= _ROTATION_TOL or (np.linalg.det(r) <= 0).any():
+        return f"is not a rotation (|R^T R - I| = {err:.3g}, or det <= 0)"
+    return None
+
+
+def _offset_problem(acc_m_s2: np.ndarray) -> str | None:
+    """Why acceleration offsets are not plausible sensor biases, or None."""
+    if acc_m_s2.size and np.abs(acc_m_s2).max() > _MAX_ACC_OFFSET_M_S2:
+        return f"an offset of {np.abs(acc_m_s2).max():.3g} m/s^2 is not a sensor bias (limit {_MAX_ACC_OFFSET_M_S2:g})"
+    return None
+
+
 class CalibrationError(PoseaugError):
     """Calibration could not be completed (e.g. the user kept moving)."""
 
@@ -221,14 +239,9 @@ class Calibration:
             arr = np.asarray(getattr(self, name), dtype=np.float64)
             if arr.shape != shape or not np.isfinite(arr).all():
                 raise InputError("calibration", name, f"must be finite {shape}, got {arr.shape}")
-            if name != "acc_offset_m_s2":  # a calibration file is untrusted: its matrices must be rotations
-                with np.errstate(over="ignore", invalid="ignore"):  # 1e308 entries: inf/nan, refused below
-                    err = float(np.abs(np.swapaxes(arr, -1, -2) @ arr - np.eye(3)).max())
-                if not err <= _ROTATION_TOL or (np.linalg.det(arr) <= 0).any():
-                    raise InputError("calibration", name, f"is not a rotation (|R^T R - I| = {err:.3g}, or det <= 0)")
-            elif np.abs(arr).max() > _MAX_ACC_OFFSET_M_S2:
-                raise InputError("calibration", name, f"an offset of {np.abs(arr).max():.3g} m/s^2 is not a sensor "
-                                 f"bias (limit {_MAX_ACC_OFFSET_M_S2:g})")
+            problem = _rotation_problem(arr) if name != "acc_offset_m_s2" else _offset_problem(arr)
+            if problem:  # a calibration file is untrusted: its matrices must be rotations, its offsets biases
+                raise InputError("calibration", name, problem)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "sites", tuple(self.sites))
