@@ -183,6 +183,10 @@ def vae_loss(pred: torch.Tensor, target: torch.Tensor, mu: torch.Tensor, logvar:
     return recon + beta * kl, recon, kl
 
 
+# A posterior spread beyond this many standard deviations samples noise, not motion.
+MAX_LATENT_SCALE = 10.0
+
+
 def save_vae(path: str | Path, model: MotionVAE, fps: float, info: dict | None = None) -> None:
     """Write the model (weights + normalisation) to ``path`` as safetensors, atomically."""
     tensors = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
@@ -204,6 +208,17 @@ class LoadedVAE:
     model: MotionVAE
     fps: float
     info: dict
+
+    def recommended_latent_scale(self, default: float) -> float:
+        """The sampling spread the model's card chose on validation data (``info.recommended_latent_scale``,
+        written when a model is shipped), else ``default``. The value is the file's untrusted text."""
+        value = self.info.get("recommended_latent_scale")
+        if value is None:
+            return default
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < float(value) <= MAX_LATENT_SCALE:
+            raise InputError(None, "info.recommended_latent_scale", f"must be a number in (0, {MAX_LATENT_SCALE:g}], "
+                             f"got {str(value)[:40]}")
+        return float(value)
 
 
 def load_vae(path: str | Path) -> LoadedVAE:

@@ -54,8 +54,9 @@ def register(groups) -> None:
     p.add_argument("--times", type=_positive_int, default=4, help="augmented copies per clip")
     p.add_argument("--candidates", type=_positive_int, default=2, help="N of best-of-N sampling")
     p.add_argument("--window", type=_positive_int, default=200, help="frames per generation window")
-    p.add_argument("--latent-scale", type=float, default=1.5,
-                   help="posterior spread multiplier when sampling (1 = the paper; default 1.5, see GenerationConfig)")
+    p.add_argument("--latent-scale", type=float, default=None,
+                   help="posterior spread multiplier when sampling (1 = the paper; default: the value the model's "
+                        "card chose on validation data when the file records one, else 1.5, see GenerationConfig)")
     p.add_argument("--select-on", choices=("frame", "rotations"), default="frame",
                    help="best-of-N criterion: MSE over the z-scored frame, or over the joint rotations only")
     p.add_argument("--seed", type=int, default=0,
@@ -152,9 +153,13 @@ def _augment(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     vae = load_vae(args.vae)
+    try:
+        latent_scale = args.latent_scale if args.latent_scale is not None else vae.recommended_latent_scale(1.5)
+    except InputError as exc:
+        raise InputError(args.vae, exc.field, exc.reason) from None
     config = GenerationConfig(times=args.times, candidates=args.candidates, window=args.window,
                               max_rows=max(args.max_rows, args.candidates), select_on=args.select_on,
-                              latent_scale=args.latent_scale,
+                              latent_scale=latent_scale,
                               seed=args.seed)
     if args.input is not None:
         clips = [SourceClip(args.input)]

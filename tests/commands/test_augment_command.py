@@ -88,3 +88,24 @@ def test_bad_checkpoint_is_a_clean_error(tmp_path, capsys):
     save_motion(clip, swing_motion(20))
     assert main(["augment", "--vae", str(bad), "--input", str(clip), "-o", str(tmp_path / "o")]) == 2
     assert "safetensors" in capsys.readouterr().err
+
+
+def test_augment_defaults_to_the_models_recommended_latent_scale(trained, tiny_dataset, tmp_path, capsys):
+    from poseaug_stream.augment.vae import load_vae, save_vae
+
+    vae = load_vae(trained / "vae.pt")
+    shipped, hostile = tmp_path / "prior.pt", tmp_path / "hostile.pt"
+    save_vae(shipped, vae.model, vae.fps, {**vae.info, "recommended_latent_scale": 2.5})
+    save_vae(hostile, vae.model, vae.fps, {**vae.info, "recommended_latent_scale": "lots"})
+    base = ["--data", str(tiny_dataset), "--split", "test", "--times", "2", "--no-physics", "--no-progress",
+            "--threads", "1"]
+    for model, extra, expected in ((shipped, [], 2.5), (shipped, ["--latent-scale", "1.0"], 1.0),
+                                   (trained / "vae.pt", [], 1.5)):
+        report = tmp_path / f"r{expected}.json"
+        assert main(["augment", "--vae", str(model), *base, *extra, "-o", str(tmp_path / f"o{expected}"),
+                     "--report-json", str(report)]) == 0
+        assert json.loads(report.read_text())["latent_scale"] == expected
+    capsys.readouterr()
+    assert main(["augment", "--vae", str(hostile), *base, "-o", str(tmp_path / "oh")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(hostile) in err and "recommended_latent_scale" in err
