@@ -33,8 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text  # noqa: E402
 from poseaug_stream.utils.machine import cpu_model  # noqa: E402
-
-BEGIN, END = "<!-- metrics:begin -->", "<!-- metrics:end -->"
+from poseaug_stream.utils.markdown import GENERATED_BEGIN as BEGIN, GENERATED_END as END, replace_generated  # noqa: E402
 NOISES = ("none", "realistic")
 COLUMNS = (("sip_deg", "SIP (°)"), ("ang_deg", "angular (°)"), ("pos_cm", "positional (cm)"),
            ("jitter", "jitter (100 m/s³)"), ("jitter_gt", "jitter of truth"),
@@ -93,13 +92,11 @@ def card_table(rows: list[dict]) -> str:
 
 
 def update_card(card: Path, table: str) -> bool:
-    text = card.read_text(encoding="utf-8")
-    if BEGIN not in text or END not in text:
+    new = replace_generated(card.read_text(encoding="utf-8"), table)
+    if new is None:
         print(f"{card}: no {BEGIN} ... {END} markers; table not written", file=sys.stderr)
         return False
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    atomic_write_text(card, f"{head}{BEGIN}\n{table}\n{END}{tail}")
+    atomic_write_text(card, new)
     return True
 
 

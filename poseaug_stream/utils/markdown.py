@@ -106,3 +106,23 @@ def table_problems(text: str, source: str = "markdown") -> list[str]:
             if len(row) != len(t.header):
                 problems.append(f"{source}:{t.line + 2 + k}: row has {len(row)} cells, the header {len(t.header)}")
     return problems
+
+
+GENERATED_BEGIN = "<!-- metrics:begin -->"
+GENERATED_END = "<!-- metrics:end -->"
+
+
+def replace_generated(text: str, block: str) -> str | None:
+    """``text`` with what stands between the :data:`GENERATED_BEGIN`/:data:`GENERATED_END` markers
+    replaced by ``block`` (a model card's measured table), or None when the markers are missing."""
+    if GENERATED_BEGIN not in text or GENERATED_END not in text.split(GENERATED_BEGIN, 1)[1]:
+        return None
+    head, rest = text.split(GENERATED_BEGIN, 1)
+    _, tail = rest.split(GENERATED_END, 1)
+    return f"{head}{GENERATED_BEGIN}\n{block.strip()}\n{GENERATED_END}{tail}"
+
+
+def generated_block(text: str) -> str | None:
+    """What stands between the markers (stripped), or None when they are missing."""
+    new = replace_generated(text, "")
+    return None if new is None else text.split(GENERATED_BEGIN, 1)[1].split(GENERATED_END, 1)[0].strip()

@@ -60,3 +60,13 @@ def test_generated_reports_in_the_repo_render(path):
     text = path.read_text(encoding="utf-8")
     assert find_tables(text), f"{path} has no table"
     assert table_problems(text, str(path.relative_to(REPO))) == []
+
+
+def test_replace_generated_keeps_what_is_around_the_markers():
+    from poseaug_stream.utils.markdown import GENERATED_BEGIN, GENERATED_END, generated_block, replace_generated
+
+    text = f"intro\n{GENERATED_BEGIN}\nold\n{GENERATED_END}\noutro\n"
+    new = replace_generated(text, "| a |\n|---|\n| 1 |\n")
+    assert new == f"intro\n{GENERATED_BEGIN}\n| a |\n|---|\n| 1 |\n{GENERATED_END}\noutro\n"
+    assert generated_block(new) == "| a |\n|---|\n| 1 |"
+    assert replace_generated("no markers", "x") is None and generated_block(f"{GENERATED_END} {GENERATED_BEGIN}") is None
