@@ -33,8 +33,13 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     sfx = path.suffix if suffix is None else suffix
     tmp_path = _create_temp(path.parent, f".{path.name}.", f".tmp{sfx}")
+    mode = tmp_path.stat().st_mode & 0o777  # 0666 less the umask, as the kernel applied it
     try:
         yield tmp_path
+        # A writer that replaces the file instead of writing into it (safetensors' save_file
+        # creates it anew, 0600) would otherwise decide the mode: give back the umask's.
+        if tmp_path.stat().st_mode & 0o777 != mode:
+            os.chmod(tmp_path, mode)
         with open(tmp_path, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp_path, path)

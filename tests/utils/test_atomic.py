@@ -68,3 +68,15 @@ def test_two_writers_get_distinct_temp_files(tmp_path):
         t1.write_text("one")
         t2.write_text("two")
     assert (tmp_path / "x.txt").read_text() == "one"  # the outer writer finishes last
+
+
+@pytest.mark.parametrize("mask, expected", [(0o022, 0o644), (0o077, 0o600)])
+def test_a_writer_that_recreates_the_file_still_gets_the_umask(tmp_path, mask, expected):
+    """safetensors' save_file replaces the temp file (mode 0600): the umask's mode is given back."""
+    import torch
+    from safetensors.torch import save_file
+
+    with umask(mask):
+        with atomic_path(tmp_path / "w.safetensors") as tmp:
+            save_file({"w": torch.zeros(2)}, str(tmp))
+    assert mode(tmp_path / "w.safetensors") == expected
