@@ -46,3 +46,21 @@ def test_update_card_replaces_only_between_the_markers(tmp_path):
     (tmp_path / "plain.md").write_text("no markers")
     assert not cards.update_card(tmp_path / "plain.md", "x")
     assert (tmp_path / "plain.md").read_text() == "no markers"
+
+
+def test_the_prior_card_table_is_the_measured_one_and_the_file_records_its_scale():
+    from poseaug_stream.augment.vae import load_vae
+    from poseaug_stream.utils.markdown import generated_block
+
+    spec = importlib.util.spec_from_file_location("prior_card", REPO_ROOT / "benchmarks" / "prior_card.py")
+    prior = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(prior)
+    result = json.loads((REPO_ROOT / "benchmarks" / "results" / "motion_prior.json").read_text())
+    card = (REPO_ROOT / "models" / "motion_prior_bandai_ds2.md").read_text(encoding="utf-8")
+    assert generated_block(card) == prior.card_table(result)
+    # the scale the card chose on val is the one the shipped file makes augment use by default
+    val = [r for r in result["sweep"] if r["split"] == "val"]
+    assert prior.choose(val)["latent_scale"] == result["chosen_latent_scale_on_val"]
+    vae = load_vae(REPO_ROOT / "models" / "motion_prior_bandai_ds2.pt")
+    assert vae.recommended_latent_scale(1.5) == result["chosen_latent_scale_on_val"]
+    assert "CC BY-NC 4.0" in vae.info["licence"] and "CC BY-NC 4.0" in card
