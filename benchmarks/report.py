@@ -136,6 +136,33 @@ def _fuzz_protocol(r: dict) -> list[Row]:
     ]
 
 
+def _model_cards(r: dict) -> list[Row]:
+    rows = []
+    for model, results in sorted(r["models"].items()):
+        for x in results:
+            rows.append((f"{model}: {x['test_set']} test split, IMU noise {x['imu_noise']}",
+                         f"SIP {x['sip_deg']:.2f} deg, angular {x['ang_deg']:.2f} deg, positional {x['pos_cm']:.2f} cm",
+                         f"{x['sequences']} clips, {x['frames']:,} frames; jitter {x['jitter']:.2f} (truth {x['jitter_gt']:.2f})"))
+    return rows
+
+
+def _motion_prior(r: dict) -> list[Row]:
+    t, p, d2 = r["test_at_chosen"], r["paper_amass"], r.get("ds2_test_at_chosen")
+    rows = [("latent_scale chosen on the ds1 val split", f"{r['chosen_latent_scale_on_val']:g}", "benchmarks/prior_card.py choose()"),
+            ("ds1 test (unseen contents), 4x: e_pos / d_pos", f"{t['e_pos_cm']:.2f} / {t['d_pos_cm']:.2f} cm",
+             f"paper AMASS {p['e_pos_cm']} / {p['d_pos_cm']} cm; goal <= {r['goal']['e_pos_cm_max']} / >= "
+             f"{r['goal']['d_pos_cm_min']} cm {'met' if r['goal_met_on_test'] else 'NOT met'}")]
+    if d2:
+        rows.append(("ds2 test split (held-out, non-reserved), 4x: e_pos / d_pos",
+                     f"{d2['e_pos_cm']:.2f} / {d2['d_pos_cm']:.2f} cm", f"{d2['clips']} clips"))
+    training = HERE.parent / "models" / "motion_prior_bandai_ds2_training.json"
+    if training.is_file():
+        log = json.loads(training.read_text())["log"]
+        rows.append(("training budget", f"{sum(e['cpu_time_s'] for e in log) / 60:.0f} CPU-min, {len(log)} epochs",
+                     f"wall {sum(e['epoch_time_s'] for e in log) / 60:.0f} min on a shared 2-core machine, 1 torch thread"))
+    return rows
+
+
 def _generic(r: dict) -> list[Row]:
     rows = []
     for k, v in sorted(r.items()):
@@ -153,10 +180,16 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
     "fuzz_protocol.json": ("Wire protocol fuzz run (hostile device)", _fuzz_protocol, "python benchmarks/fuzz_protocol.py"),
+    "model_cards.json": ("Shipped pose models, re-scored from the shipped ONNX (model cards)", _model_cards,
+                         "python benchmarks/model_cards.py"),
+    "motion_prior.json": ("Shipped motion prior: fidelity/diversity on data it never saw (model card)", _motion_prior,
+                          "python benchmarks/prior_card.py"),
 }
 
 
-def _machine(m: dict) -> str:
+def _machine(m: dict | str) -> str:
+    if isinstance(m, str):  # scripts that record only the CPU model
+        return m
     keys = ("cpu_model", "cpu", "cores", "usable_cores", "load_average", "python", "numpy", "torch", "torch_threads", "pinocchio", "proxsuite", "platform")
     return ", ".join(f"{k}={m[k]}" for k in keys if k in m)
 
