@@ -45,7 +45,7 @@ SET_LABELS = {"generated": "generated test", "bandai_ds1": "Bandai Namco ds1 tes
 def build_test_sets(work: Path, shared_mocap: Path, ds2: Path | None) -> dict[str, Path]:
     """Rebuild each test set from its recipe under ``work``; returns name -> dataset folder."""
     from poseaug_stream.data.corpus import load_corpus_config
-    from poseaug_stream.data.dataset import BuildConfig, build_dataset
+    from poseaug_stream.data.dataset import build_dataset
     from poseaug_stream.data.generated_set import generate_dataset
 
     sets = {"generated": generate_dataset(work / "generated", minutes=60.0, seed=0, progress=False).root}
@@ -57,8 +57,7 @@ def build_test_sets(work: Path, shared_mocap: Path, ds2: Path | None) -> dict[st
             print(f"skipping {name}: {folder} is not a folder", file=sys.stderr)
             continue
         corpus = load_corpus_config(REPO / "examples" / config)
-        build = {**corpus.build, "split": tuple(corpus.build["split"])}
-        sets[name] = build_dataset([folder], work / name, BuildConfig(**build), workers=2, progress=False,
+        sets[name] = build_dataset([folder], work / name, corpus.build_config(), workers=2, progress=False,
                                    selection=corpus.selection).root
     return sets
 

@@ -39,11 +39,10 @@ SCALES = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
 def build_corpus(folder: Path, work: Path, config: str):
     """``folder`` built with ``examples/<config>`` (its exclude rule and split) under ``work``."""
     from poseaug_stream.data.corpus import load_corpus_config
-    from poseaug_stream.data.dataset import BuildConfig, build_dataset
+    from poseaug_stream.data.dataset import build_dataset
 
     corpus = load_corpus_config(REPO / "examples" / config)
-    build = {**corpus.build, "split": tuple(corpus.build["split"])}
-    return build_dataset([folder], work / corpus.name, BuildConfig(**build), workers=2, progress=False,
+    return build_dataset([folder], work / corpus.name, corpus.build_config(), workers=2, progress=False,
                          selection=corpus.selection)
 
 

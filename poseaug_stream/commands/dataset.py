@@ -61,26 +61,18 @@ def register(groups) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from poseaug_stream.data.corpus import SourceSelection, load_corpus_config
-    from poseaug_stream.data.dataset import BuildConfig, build_dataset
+    from poseaug_stream.data.corpus import CorpusConfig, SourceSelection, load_corpus_config
+    from poseaug_stream.data.dataset import build_dataset
     from poseaug_stream.data.dataset_summary import dataset_summary, plot_dataset_summary
     from poseaug_stream.errors import InputError
     from poseaug_stream.utils.atomic import atomic_write_json
 
-    corpus = load_corpus_config(args.config) if args.config is not None else None
-    settings = dict(corpus.build) if corpus else {}
-    if corpus and settings.get("mapping"):  # a mapping path in a config is relative to the config
-        settings["mapping"] = str((corpus.path.parent / settings["mapping"]).resolve())
-    for key in ("fps", "seed", "unit"):
-        if getattr(args, key) is not None:
-            settings[key] = getattr(args, key)
-    if args.split is not None:
-        settings["split"] = args.split
-    if args.mapping is not None:
-        settings["mapping"] = str(args.mapping.resolve())
-    base = corpus.selection if corpus else SourceSelection()
+    corpus = (load_corpus_config(args.config) if args.config is not None
+              else CorpusConfig(Path("."), "", SourceSelection(), {}))
+    base = corpus.selection
     try:
-        config = BuildConfig(**{**settings, "split": tuple(settings.get("split", (0.8, 0.1, 0.1)))})
+        config = corpus.build_config(fps=args.fps, seed=args.seed, unit=args.unit, split=args.split,
+                                     mapping=None if args.mapping is None else str(args.mapping.resolve()))
         selection = SourceSelection(base.include + tuple(args.include or ()), base.exclude + tuple(args.exclude or ()),
                                     args.tags if args.tags is not None else base.tags)
     except (TypeError, ValueError) as exc:

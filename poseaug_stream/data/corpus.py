@@ -95,6 +95,18 @@ class CorpusConfig:
     build: dict[str, Any]
 
 
+    def build_config(self, **overrides: Any):
+        """The :class:`~poseaug_stream.data.dataset.BuildConfig` of ``[build]`` with ``overrides``
+        (options given on the command line); a ``mapping`` path in the file is relative to the file."""
+        from poseaug_stream.data.dataset import BuildConfig  # dataset imports this module
+
+        settings = dict(self.build)
+        if settings.get("mapping"):
+            settings["mapping"] = str((self.path.parent / settings["mapping"]).resolve())
+        settings.update({k: v for k, v in overrides.items() if v is not None})
+        return BuildConfig(**{**settings, "split": tuple(settings.get("split", (0.8, 0.1, 0.1)))})
+
+
 _BUILD_KEYS = ("fps", "seed", "split", "mapping", "unit")
 
 

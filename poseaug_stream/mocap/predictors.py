@@ -7,13 +7,10 @@ model card's rows can be re-made from the shipped ``.onnx`` itself (frame by fra
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-
-from poseaug_stream.errors import InputError
 
 
 class SequencePredictor(Protocol):
@@ -53,17 +50,11 @@ class OnnxPredictor:
 
     @property
     def training(self) -> dict[str, Any]:
-        """The training record the export stored (``poseaug.training``), ``{}`` when absent."""
-        text = self.streamer.metadata.get("poseaug.training")
-        if text is None:
-            return {}
-        try:
-            value = json.loads(text)
-        except ValueError as exc:
-            raise InputError(self.path, "poseaug.training", f"is not JSON ({exc})") from None
-        if not isinstance(value, dict):
-            raise InputError(self.path, "poseaug.training", f"must be a JSON object, got {type(value).__name__}")
-        return value
+        """The training record the export stored (``poseaug.training``), ``{}`` when absent; read
+        through the same validated metadata reader as the rest of the file's metadata."""
+        from poseaug_stream.utils.model_metadata import MetadataReader
+
+        return MetadataReader(self.path, self.streamer.metadata, "ONNX metadata").json("poseaug.training", default={})
 
     def predict(self, imu: np.ndarray):
         from poseaug_stream.mocap.model import PoseSequence
