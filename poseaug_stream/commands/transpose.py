@@ -34,8 +34,9 @@ def register(groups) -> None:
                      "(any dataset folder: generated, BVH, AMASS, augmented). Writes RUN_DIR/model.pt (best val "
                      "epoch), train_state.safetensors (for --resume), logs and learning_curve.png. Data-parallel: "
                      "torchrun --nproc-per-node N -m poseaug_stream.cli transpose train ...")
-    p.add_argument("--data", required=True, type=Path, metavar="DATASET_DIR",
-                   help="dataset folder ('poseaug dataset build|generate'): its train and val splits are used")
+    p.add_argument("--data", type=Path, metavar="DATASET_DIR",
+                   help="dataset folder ('poseaug dataset build|generate'): its train and val splits are used "
+                   "(with --resume, default: the run's own)")
     p.add_argument("--out", required=True, type=Path, metavar="RUN_DIR", help="run folder to write (or --resume)")
     p.add_argument("--variant", choices=("online", "offline"), default=None, help="default online (zero look-ahead)")
     p.add_argument("--imu-noise", choices=("none", "realistic"), default=None,
@@ -147,6 +148,10 @@ def _train(args: argparse.Namespace) -> int:
         saved = load_train_state(args.out / STATE_FILE)["config"]
         keep = {k: v for k, v in overrides.items() if k in ("max_minutes", "max_cpu_minutes", "threads")}
         config = replace(saved, **keep)
+        if args.data is None:
+            args.data = _run_dataset(args.out)
+    elif args.data is None:
+        raise InputError(None, "--data", "required (the dataset folder to train on) unless --resume continues a run")
     result = train(args.data, args.out, config, resume=args.resume, epochs=args.epochs if args.resume else None,
                    progress=not args.no_progress, cache_dir=cache)
     if result.best:
@@ -154,6 +159,22 @@ def _train(args: argparse.Namespace) -> int:
         print(f"{args.out}: best epoch {b['epoch']}" + (f", val angular {b['val_ang_deg']:.2f} deg, positional "
               f"{b['val_pos_cm']:.2f} cm" if "val_ang_deg" in b else "") + (" (stopped at the time budget)" if result.stopped_early else ""))
     return 0
+
+
+def _run_dataset(run_dir: Path) -> Path:
+    """The dataset folder a run was trained on, as its config.json records it."""
+    import json
+
+    from poseaug_stream.errors import InputError
+
+    path = run_dir / "config.json"
+    try:
+        data = json.loads(path.read_text())["data"]["data"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise InputError(path, "data.data", "no dataset recorded for this run: give --data") from None
+    if not isinstance(data, str):
+        raise InputError(path, "data.data", "no dataset recorded for this run: give --data")
+    return Path(data)
 
 
 def _eval(args: argparse.Namespace) -> int:

@@ -31,11 +31,12 @@ def test_train_eval_export_bench(tmp_path, capsys):
                  "16", "8", "16", "8", "16", "--window", "60", "--threads", "1", "--imu-noise", "realistic",
                  "--jitter", "0.01", "--no-progress"]) == 0
     assert (run / "model.pt").is_file()
-    assert main(["transpose", "train", "--data", str(data), "--out", str(run), "--resume", "--epochs", "2",
-                 "--no-progress"]) == 0
+    # --resume finds the run's dataset in its config.json
+    assert main(["transpose", "train", "--out", str(run), "--resume", "--epochs", "2", "--no-progress"]) == 0
     assert json.loads((run / "log.json").read_text())[-1]["epoch"] == 2
     assert main(["transpose", "train", "--data", str(data), "--out", str(run), "--resume", "--lr", "1"]) == 2
-    capsys.readouterr()
+    assert main(["transpose", "train", "--out", str(tmp_path / "fresh"), "--epochs", "1"]) == 2
+    assert "--data: required" in capsys.readouterr().err
 
     assert main(["transpose", "eval", "--ckpt", str(run / "model.pt"), "--data", str(data), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
