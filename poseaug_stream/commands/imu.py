@@ -13,6 +13,16 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _degrees(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of degrees, got {text!r}") from None
+    if not 0 <= value <= 180:
+        raise argparse.ArgumentTypeError(f"must be within 0..180 deg, got {text}")
+    return value
+
+
 def register(groups) -> None:
     g = groups.group("imu", "virtual IMUs: synthesize orientations and accelerations from motion")
     p = g.add_parser("synth", help="six virtual IMUs (TransPose sites) from a motion .npz")
@@ -25,6 +35,13 @@ def register(groups) -> None:
     p.add_argument("--seed", type=_non_negative_int, default=0, help="noise seed")
     p.add_argument("--smooth-n", type=int, default=4, help="acceleration smoothing span in frames at 60 Hz")
     p.add_argument("--ends", choices=("zero", "reflect"), default="zero", help="acceleration of the end frames")
+    p.add_argument("--calibration-lead", action=argparse.BooleanOptionalAction, default=None,
+                   help="prepend what 'poseaug stream --calibrate' asks for (stand still holding sensor 1 on the "
+                        "body axes, T-pose, then into the clip: 17.5 s, marked in the file so evaluation skips it); "
+                        "default on with --frame sensor, off with --frame global")
+    p.add_argument("--mounting-deg", type=_degrees, default=0.0, metavar="DEG",
+                   help="strap the sensors on turned by up to DEG degrees about random axes (seeded by --seed; "
+                        "stored in the file as the truth a calibration should recover); default 0: on the bones")
     p.set_defaults(func=_synth)
 
     plot = groups.group("plot", "plots (PNG)")
@@ -40,13 +57,25 @@ def _synth(args: argparse.Namespace) -> int:
     from poseaug_stream.imu.record import save_imu
     from poseaug_stream.imu.synth import synthesize_imu
 
+    from poseaug_stream.imu.calibration_lead import LeadConfig, random_mounting, synthesize_with_calibration_lead
+
     motion = load_motion(args.motion)
-    imu = synthesize_imu(motion, frame=args.frame, smooth_n=args.smooth_n, ends=args.ends)
+    mounting = random_mounting(args.mounting_deg, seed=args.seed) if args.mounting_deg > 0 else None
+    lead = args.calibration_lead if args.calibration_lead is not None else args.frame == "sensor"
+    if lead:
+        imu = synthesize_with_calibration_lead(motion, frame=args.frame, mounting=mounting,
+                                               config=LeadConfig(seed=args.seed), smooth_n=args.smooth_n,
+                                               ends=args.ends)
+    else:
+        imu = synthesize_imu(motion, frame=args.frame, mounting=mounting, smooth_n=args.smooth_n, ends=args.ends)
     if args.noise != "none":
         imu = add_imu_noise(imu, args.noise, seed=args.seed)
     save_imu(args.output, imu)
     print(f"wrote {args.output}: {imu.num_sensors} sensors, {imu.num_frames} frames at {imu.fps:g} Hz, "
           f"frame={imu.frame}, noise={args.noise}")
+    if lead:
+        print(f"calibration lead: frames 0-{imu.motion_start - 1} ({imu.motion_start / imu.fps:.1f} s: stand holding "
+              f"sensor 1 on the body axes, T-pose, into the clip); the clip starts at frame {imu.motion_start}")
     return 0
 
 

@@ -131,7 +131,7 @@ def synthesize_imu(
 
     Returns:
         :class:`ImuSequence` with ``ori`` (T, S, 3, 3), ``acc_m_s2`` (T, S, 3) and
-        ``gyro_rad_s`` (T, S, 3) in the sensor frame.
+        ``gyro_rad_s`` (T, S, 3) in the sensor frame, and ``mounting`` as given.
     """
     src = motion.name or "MotionSequence"
     if frame not in ACC_FRAMES:
@@ -161,4 +161,5 @@ def synthesize_imu(
     return ImuSequence(
         ori=ori, acc_m_s2=acc, fps=motion.fps, frame=frame, sites=tuple(s.name for s in sites),
         name=motion.name, source=f"virtual:{mode}:{motion.source or motion.name}", gyro_rad_s=gyro,
+        mounting=mount,
     )

@@ -43,7 +43,10 @@ def test_synth_then_plot(main, motion_file, tmp_path, capsys):
     out = tmp_path / "imu.npz"
     assert main(["imu", "synth", str(motion_file), "-o", str(out), "--noise", "realistic", "--frame", "sensor", "--seed", "3"]) == 0
     imu = load_imu(out)
-    assert imu.frame == "sensor" and imu.acc_m_s2.shape == (90, 6, 3) and imu.gyro_rad_s is not None
+    # --frame sensor is for replay: the calibration lead (17.5 s at 60 Hz) comes first by default
+    assert imu.frame == "sensor" and imu.acc_m_s2.shape == (1050 + 90, 6, 3) and imu.gyro_rad_s is not None
+    assert imu.motion_start == 1050 and [s[0] for s in imu.segments] == ["align", "tpose", "to_motion", "motion"]
+    assert "the clip starts at frame 1050" in capsys.readouterr().out
     assert imu.sites[-1] == "pelvis"
     # a body near rest in the sensor frame: |f| stays around g
     assert 7.0 < np.median(np.linalg.norm(imu.acc_m_s2, axis=-1)) < 12.5
@@ -81,3 +84,25 @@ def test_wrong_field_exits_2_naming_file_and_field(main, motion_file, tmp_path, 
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(bad) in err and "poses" in err
     assert not (tmp_path / "y.npz").exists() and not (tmp_path / "x.png").exists()
+
+
+def test_calibration_lead_defaults_and_mounting(main, motion_file, tmp_path):
+    out = tmp_path / "imu.npz"
+    assert main(["imu", "synth", str(motion_file), "-o", str(out)]) == 0  # --frame global: no lead
+    plain = load_imu(out)
+    assert plain.num_frames == 90 and plain.segments == () and plain.mounting is None
+    assert main(["imu", "synth", str(motion_file), "-o", str(out), "--frame", "sensor", "--no-calibration-lead",
+                 "--mounting-deg", "30", "--seed", "2"]) == 0
+    strapped = load_imu(out)
+    assert strapped.num_frames == 90 and strapped.segments == ()
+    ang = np.degrees(np.arccos(np.clip((np.trace(strapped.mounting, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    assert ang.min() >= 9.0 - 1e-9 and ang.max() <= 30.0 + 1e-9  # 30-100 % of 30 deg
+    assert main(["imu", "synth", str(motion_file), "-o", str(out), "--calibration-lead"]) == 0
+    assert load_imu(out).frame == "global" and load_imu(out).motion_start == 1050
+
+
+@pytest.mark.parametrize("value", ["-1", "181", "nan", "x"])
+def test_bad_mounting_deg_is_a_usage_error(main, motion_file, tmp_path, capsys, value):
+    with pytest.raises(SystemExit) as info:
+        main(["imu", "synth", str(motion_file), "-o", str(tmp_path / "x.npz"), "--mounting-deg", value])
+    assert info.value.code == 2 and "--mounting-deg" in capsys.readouterr().err
