@@ -170,10 +170,11 @@ def _keyboard(pipeline) -> None:
 
 
 def _stream(args: argparse.Namespace) -> int:
-    from poseaug_stream.stream.calibration import CalibrationFlow, load_calibration, save_calibration
+    from poseaug_stream.stream.calibration import (CalibrationError, CalibrationFlow, load_calibration,
+                                                   save_calibration)
     from poseaug_stream.stream.inference import load_estimator
     from poseaug_stream.stream.pipeline import Pipeline, PipelineConfig
-    from poseaug_stream.stream.sinks.recorder import export_bvh
+    from poseaug_stream.stream.sinks.recorder import export_bvh, raw_path
     from poseaug_stream.utils.atomic import atomic_write_json
 
     if args.bvh is not None and args.record is None:
@@ -199,17 +200,25 @@ def _stream(args: argparse.Namespace) -> int:
     if sys.stdin is not None and sys.stdin.isatty():
         threading.Thread(target=_keyboard, args=(pipeline,), daemon=True).start()
         print("stream: 'h' + Enter resets the heading, 'q' + Enter stops", file=sys.stderr)
+    failed = None
     try:
         pipeline.run(seconds=args.seconds, idle_timeout_s=args.idle_exit)
     except KeyboardInterrupt:
         pass
+    except CalibrationError as exc:  # gave up after max_attempts: the run's files and counters still follow
+        failed = exc
+    if flow is not None and not flow.done and failed is None:
+        failed = flow.incomplete_error()  # the samples ended first: that is a failure too, not exit 0
     stats = pipeline.stats_json()
     if args.stats_json is not None:
         atomic_write_json(args.stats_json, stats)
-    if args.bvh is not None:
+    if args.bvh is not None and failed is None:  # no poses without a calibration
         export_bvh(args.record, args.bvh)
         print(f"wrote {args.bvh}", file=sys.stderr)
     print(f"stream: {stats['frames']} frames, {stats['dropped']} dropped, {stats['crc_errors']} CRC errors, "
           f"{stats['reconnects']} reconnects, latency p50 {stats['latency_p50_ms']} ms "
           f"p99 {stats['latency_p99_ms']} ms", file=sys.stderr)
+    if failed is not None:
+        kept = f" (the raw frames are saved in {raw_path(args.record)})" if args.record is not None else ""
+        raise CalibrationError(f"{failed}{kept}")
     return 0

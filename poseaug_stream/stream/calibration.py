@@ -394,6 +394,8 @@ class CalibrationFlow:
         self._announced = -1
         self._ori: list[np.ndarray] = []
         self._acc: list[np.ndarray] = []
+        self._first_time_s: float | None = None
+        self._last_time_s: float | None = None
 
     @property
     def done(self) -> bool:
@@ -411,10 +413,41 @@ class CalibrationFlow:
         return ("Calibration 2/2: stand in a T-pose (arms straight out to the sides, palms down, face forward); "
                 "keep still")
 
+    @property
+    def step_s(self) -> float:
+        """Seconds one step takes when the user is still: countdown + capture."""
+        return self.config.countdown_s + self.config.capture_s
+
+    def what_to_do(self) -> str:
+        """The whole procedure in one clause, for messages."""
+        ref = self.sites[self.config.reference_sensor]
+        return (f"stand still holding sensor {self.config.reference_sensor + 1} ({ref}) with its axes on your body's "
+                f"(x left, y up, z forward) for {self.step_s:g} s, then stand still in a T-pose for {self.step_s:g} s")
+
+    def _failure(self, what: str) -> str:
+        return (f"calibration did not finish: {what}; {self.what_to_do()} (a replayed file needs that lead first: "
+                f"'poseaug imu synth --calibration-lead')")
+
+    def incomplete_error(self) -> CalibrationError:
+        """What to raise when the samples ended (stream over, stopped) before the flow was done:
+        one line saying how far it got, what was rejected and what to do."""
+        if self._first_time_s is None:
+            return CalibrationError(self._failure("no IMU sample arrived"))
+        seen = self._last_time_s - self._first_time_s
+        rejected = [r for r in self.rejections if r.startswith(f"step {self.step + 1}:")]
+        times = "once" if len(rejected) == 1 else f"{len(rejected)} times"
+        why = f"; rejected {times}, last: {rejected[-1].split(': ', 1)[1]}" if rejected else ""
+        step = "holding sensor 1 on the body axes" if self.step == 0 else "T-pose"
+        return CalibrationError(self._failure(
+            f"the samples ended after {seen:.1f} s in step {self.step + 1}/2 ({step}), attempt {self.attempt}{why}"))
+
     def feed(self, time_s: float, ori_is: np.ndarray, specific_force: np.ndarray) -> Calibration | None:
         if self.done:
             return self.result
         cfg = self.config
+        if self._first_time_s is None:
+            self._first_time_s = time_s
+        self._last_time_s = time_s
         if self._start is None:
             self._start = time_s
             self._announced = -1
@@ -444,7 +477,8 @@ class CalibrationFlow:
             why = report.worst(tuple(self.sites[i] for i in idx))
             self.rejections.append(f"step {self.step + 1}: {why}")
             if self.attempt >= cfg.max_attempts:
-                raise CalibrationError(f"calibration step {self.step + 1} failed {self.attempt} times: {why}")
+                raise CalibrationError(self._failure(f"step {self.step + 1}/2 was rejected {self.attempt} times, "
+                                                     f"last: {why}"))
             self.attempt += 1
             self.on_prompt(f"  moved too much: {why}; again")
             return None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -122,8 +124,13 @@ def test_flow_rejects_a_moving_user_then_accepts():
 
 def test_flow_gives_up_after_max_attempts():
     flow = CalibrationFlow(CalibrationFlowConfig(countdown_s=0.0, capture_s=0.5, max_attempts=2))
-    with pytest.raises(CalibrationError, match="failed 2 times"):
+    with pytest.raises(CalibrationError) as info:
         feed_flow(flow, walk_imu(6.0))
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert re.match(r"calibration did not finish: step [12]/2 was rejected 2 times, last: \w+ turned [0-9.]+ deg RMS "
+                    r"\(max 3\)", msg), msg
+    assert "holding sensor 1 (left_forearm) with its axes on your body's" in msg and "for 0.5 s, then stand still in a T-pose for 0.5 s" in msg
 
 
 def test_stillness_numbers(rng):
@@ -207,3 +214,16 @@ def test_a_calibration_file_must_hold_rotations_and_plausible_offsets(tmp_path, 
     mirrored = np.diag([1.0, 1.0, -1.0])  # orthonormal but a reflection
     with pytest.raises(InputError, match="not a rotation"):
         Calibration(mirrored, _random_rotations(rng, 6), np.zeros((6, 3)))
+
+
+def test_incomplete_flow_says_how_far_it_got_and_what_to_do():
+    flow = CalibrationFlow()
+    assert str(flow.incomplete_error()).startswith("calibration did not finish: no IMU sample arrived; stand still ")
+    session = capture_session([], random_mounting(2), inertial_frame(0.0), noise="realistic", seed=1)
+    cal, _ = feed_flow(flow, session.imu.slice(0, 8 * 60))  # step 1 (6 s) done, 2 s into step 2's countdown
+    assert cal is None and flow.step == 1
+    msg = str(flow.incomplete_error())
+    assert msg == ("calibration did not finish: the samples ended after 8.0 s in step 2/2 (T-pose), attempt 1; "
+                   "stand still holding sensor 1 (left_forearm) with its axes on your body's (x left, y up, "
+                   "z forward) for 6 s, then stand still in a T-pose for 6 s (a replayed file needs that lead first: "
+                   "'poseaug imu synth --calibration-lead')")
