@@ -23,6 +23,16 @@ def _degrees(text: str) -> float:
     return value
 
 
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0 < value <= 1000:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in (0, 1000], got {text}")
+    return value
+
+
 def register(groups) -> None:
     g = groups.group("imu", "virtual IMUs: synthesize orientations and accelerations from motion")
     p = g.add_parser("synth", help="six virtual IMUs (TransPose sites) from a motion .npz")
@@ -43,6 +53,22 @@ def register(groups) -> None:
                    help="strap the sensors on turned by up to DEG degrees about random axes (seeded by --seed; "
                         "stored in the file as the truth a calibration should recover); default 0: on the bones")
     p.set_defaults(func=_synth)
+
+    p = g.add_parser("import-dot", help="Movella DOT CSV exports (one per sensor) -> IMU .npz",
+                     description="Import the CSV files the Movella DOT app exports (PacketCounter, SampleTimeFine, "
+                                 "Quat_W..Z, FreeAcc_X..Z; ENU earth frame) as one IMU sequence, Y up, aligned on "
+                                 "SampleTimeFine and resampled over the time every sensor covers.")
+    p.add_argument("--sensor", action="append", required=True, metavar="SITE=FILE",
+                   help="a site (left_forearm, right_forearm, left_lower_leg, right_lower_leg, head, pelvis) and its "
+                        "CSV; repeat for each sensor")
+    p.add_argument("-o", "--output", required=True, type=Path, help="IMU .npz to write")
+    p.add_argument("--fps", type=_rate, default=None, metavar="HZ",
+                   help="output rate (default: the files' OutputRate, else their measured rate)")
+    p.add_argument("--align", choices=("time", "start"), default="time",
+                   help="time: on SampleTimeFine (sensors synchronised in the DOT app); start: first samples together")
+    p.add_argument("--max-gap", type=_rate, default=1.0, metavar="S",
+                   help="longest run of dropped packets to interpolate over, in seconds (default 1)")
+    p.set_defaults(func=_import_dot)
 
     plot = groups.group("plot", "plots (PNG)")
     p = plot.add_parser("imu", help="per-site accelerations, orientations and gyro over time")
@@ -76,6 +102,30 @@ def _synth(args: argparse.Namespace) -> int:
     if lead:
         print(f"calibration lead: frames 0-{imu.motion_start - 1} ({imu.motion_start / imu.fps:.1f} s: stand holding "
               f"sensor 1 on the body axes, T-pose, into the clip); the clip starts at frame {imu.motion_start}")
+    return 0
+
+
+def _import_dot(args: argparse.Namespace) -> int:
+    from poseaug_stream.errors import InputError
+    from poseaug_stream.imu.movella_dot import dot_to_imu, read_dot_csv
+    from poseaug_stream.imu.record import save_imu
+
+    recordings = {}
+    for item in args.sensor:
+        site, sep, file = item.partition("=")
+        if not sep or not site or not file:
+            raise InputError(None, "sensor", f"expected SITE=FILE, got {item!r}")
+        if site in recordings:
+            raise InputError(None, "sensor", f"{site} given twice")
+        recordings[site] = read_dot_csv(file)
+    imu = dot_to_imu(recordings, fps=args.fps, align=args.align, max_gap_s=args.max_gap, name=args.output.stem)
+    save_imu(args.output, imu)
+    for site in imu.sites:
+        r = recordings[site]
+        print(f"  {site}: {r.path} (tag {r.tag or '-'}): {len(r.packet)} samples, {r.dropped} dropped packets "
+              f"interpolated, {(r.time_us[-1] - r.time_us[0]) * 1e-6:.2f} s")
+    print(f"wrote {args.output}: {imu.num_sensors} sensors, {imu.num_frames} frames at {imu.fps:g} Hz "
+          f"({imu.duration_s:.2f} s all sensors cover), frame=global (Y up: x East, y up, z South)")
     return 0
 
 
