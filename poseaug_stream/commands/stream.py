@@ -169,6 +169,28 @@ def _keyboard(pipeline) -> None:
             return
 
 
+# What the reference build and the adapters' sensors send at (docs/hardware.md).
+_DEVICE_BAUDS = ("921600 for the reference ESP32 build, 115200 for a BNO08x in UART-RVC mode, 9600 or 115200 for "
+                 "WitMotion")
+
+
+def _diagnosis(stats: dict, pipeline, args: argparse.Namespace) -> list[str]:
+    """End-of-run lines saying what the counters mean when something was wrong with the sensors
+    or the line (the troubleshooting of docs/hardware.md quotes them)."""
+    lines = []
+    summary = pipeline.sensor_flags.summary()
+    if summary:
+        lines.append(summary)
+    src = stats["source"]
+    bad = sum(int(src.get(k) or 0) for k in ("crc_errors", "cobs_errors", "length_errors", "version_errors"))
+    # bytes came but not one frame of any type decoded: the line speaks another speed or protocol
+    if stats["frames"] == 0 and src.get("bytes_in") and not stats["other_frames"]:
+        undecodable = f" ({bad} undecodable)" if bad else ""
+        lines.append(f"{src['bytes_in']} bytes received, no valid frame{undecodable}: not --protocol "
+                     f"{args.protocol} at --baud {args.baud}? Devices send at {_DEVICE_BAUDS}")
+    return lines
+
+
 def _stream(args: argparse.Namespace) -> int:
     from poseaug_stream.stream.calibration import (CalibrationError, CalibrationFlow, load_calibration,
                                                    save_calibration)
@@ -218,6 +240,8 @@ def _stream(args: argparse.Namespace) -> int:
     print(f"stream: {stats['frames']} frames, {stats['dropped']} dropped, {stats['crc_errors']} CRC errors, "
           f"{stats['reconnects']} reconnects, latency p50 {stats['latency_p50_ms']} ms "
           f"p99 {stats['latency_p99_ms']} ms", file=sys.stderr)
+    for line in _diagnosis(stats, pipeline, args):
+        print(f"stream: {line}", file=sys.stderr)
     if failed is not None:
         kept = f" (the raw frames are saved in {raw_path(args.record)})" if args.record is not None else ""
         raise CalibrationError(f"{failed}{kept}")

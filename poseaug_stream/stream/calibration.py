@@ -199,6 +199,24 @@ class StillnessReport:
                 f"{sites[j]} acceleration std {self.acc_std_m_s2[j]:.2f} m/s^2 (max {self.max_acc_std_m_s2:g})")
 
 
+# A still accelerometer reads 1 g whatever its orientation (bias and scale errors of consumer
+# parts are a few %); outside 0.5-1.5 g the sensor is not sending accelerations (a missing
+# sensor's slot reads 0) or not in m/s^2.
+_STILL_G_RANGE = (0.5, 1.5)
+
+
+def gravity_problem(specific_force: np.ndarray, sites: tuple[str, ...]) -> str | None:
+    """(T, S, 3) specific force of sensors held still -> why one does not read gravity, or None."""
+    g = np.linalg.norm(np.asarray(specific_force, np.float64).mean(axis=0), axis=-1) / GRAVITY_M_S2
+    lo, hi = _STILL_G_RANGE
+    bad = np.flatnonzero((g < lo) | (g > hi))
+    if not len(bad):
+        return None
+    i = int(bad[0])
+    return (f"{sites[i]} reads {g[i] * GRAVITY_M_S2:.2f} m/s^2 standing still where a still accelerometer reads "
+            f"{GRAVITY_M_S2:g} (missing or not started: such a sensor sends zeros; or not in m/s^2)")
+
+
 def stillness(ori: np.ndarray, specific_force: np.ndarray, max_rotation_rms_deg: float,
               max_acc_std_m_s2: float) -> StillnessReport:
     """(T, S, 3, 3) orientations and (T, S, 3) specific force over a window -> StillnessReport."""
@@ -472,6 +490,9 @@ class CalibrationFlow:
         ori, acc = np.stack(self._ori), np.stack(self._acc)
         self._ori, self._acc, self._start = [], [], None
         idx = [cfg.reference_sensor] if self.step == 0 else list(range(len(self.sites)))
+        broken = gravity_problem(acc[:, idx], tuple(self.sites[i] for i in idx))
+        if broken:  # repeating the step cannot help: say it now
+            raise CalibrationError(f"calibration failed in step {self.step + 1}/2: {broken}")
         report = stillness(ori[:, idx], acc[:, idx], cfg.max_rotation_rms_deg, cfg.max_acc_std_m_s2)
         if not report.still:
             why = report.worst(tuple(self.sites[i] for i in idx))

@@ -42,6 +42,7 @@ from poseaug_stream.stream.inference import PoseEstimator, PoseFrame, model_inpu
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES, Command, ImuSample, MalformedFrame, site_id_of
 from poseaug_stream.stream.sample_check import unusable_quaternions
+from poseaug_stream.stream.sensor_flags import SensorFlags
 from poseaug_stream.stream.sinks.base import Sink
 from poseaug_stream.stream.sources.base import Arrival, Source
 from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, SequenceAccounting, fill_samples, missing_samples
@@ -240,6 +241,7 @@ class Pipeline:
         self._heading_reset = threading.Event()
         self._stop = threading.Event()
         self._sink_warned: set[str] = set()
+        self.sensor_flags = SensorFlags(self.sites)  # per-sensor status bits, warned once each
         self.scheduling = "normal"
 
     # -- control (thread-safe) ---------------------------------------------------------------
@@ -285,6 +287,8 @@ class Pipeline:
         sample = self._in_site_order(frame)
         if sample is None:
             return []
+        for warning in self.sensor_flags.observe(sample.status):
+            log.warning("%s; counting further samples", warning)
         bad = unusable_quaternions(sample.quat_wxyz)
         if bad.any():
             self._count_bad_sample(bad)
@@ -491,6 +495,7 @@ class Pipeline:
             "elapsed_s": round(time.perf_counter() - s.started_s, 3),
             "clock": {"offset_s": st.clock.offset_s, "drift_ppm": st.clock.drift_ppm},
             "sink_errors": dict(s.sink_errors), "heading_resets": s.heading_resets,
+            "sensor_flags": self.sensor_flags.as_json(),
             "calibration": None if st.calibration is None else st.calibration.method,
             "estimator": getattr(self.estimator, "name", None), "scheduling": self.scheduling,
             "source": {**self.source.info.as_json(), **{k: v for k, v in src.as_dict().items() if k != "outages"}},

@@ -227,3 +227,25 @@ def test_incomplete_flow_says_how_far_it_got_and_what_to_do():
                    "stand still holding sensor 1 (left_forearm) with its axes on your body's (x left, y up, "
                    "z forward) for 6 s, then stand still in a T-pose for 6 s (a replayed file needs that lead first: "
                    "'poseaug imu synth --calibration-lead')")
+
+
+def test_a_sensor_sending_zeros_fails_the_calibration_at_once():
+    session = capture_session([], random_mounting(2), inertial_frame(0.0), noise="realistic", seed=1)
+    imu = session.imu
+    imu.acc_m_s2[:, 4] = 0.0  # what the reference firmware sends for a sensor that did not answer
+    imu.ori[:, 4] = np.eye(3)
+    flow = CalibrationFlow()
+    with pytest.raises(CalibrationError, match=r"^calibration failed in step 2/2: head reads 0\.00 m/s\^2 standing "
+                                               r"still where a still accelerometer reads 9\.81 \(missing"):
+        feed_flow(flow, imu)
+    assert flow.rejections == []  # not retried: standing stiller cannot help
+
+
+def test_gravity_problem_limits():
+    from poseaug_stream.stream.calibration import gravity_problem
+
+    f = np.tile([0.0, 9.81, 0.0], (10, 2, 1))
+    assert gravity_problem(f, ("a", "b")) is None
+    assert gravity_problem(f * 1.4, ("a", "b")) is None  # a badly scaled part still passes
+    f[:, 1] *= 1e3 / 9.81  # mg, not m/s^2
+    assert gravity_problem(f, ("a", "b")).startswith("b reads 1000.00 m/s^2")
