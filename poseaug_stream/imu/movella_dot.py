@@ -105,8 +105,8 @@ def read_dot_csv(path: str | Path) -> DotRecording:
     names = [c.strip() for c in lines[header_at].split(",")]
     for col in COLUMNS:
         if col not in names:
-            hint = " (exported with Euler angles: export quaternions)" if col.startswith("Quat") and "Euler_X" in names \
-                else ""
+            euler = col.startswith("Quat") and "Euler_X" in names
+            hint = " (exported with Euler angles: export quaternions)" if euler else ""
             raise InputError(path, col, f"missing column{hint}; the file has {','.join(n for n in names if n)}")
     idx = [names.index(c) for c in COLUMNS]
     rows, line_no = [], []
@@ -203,13 +203,17 @@ def dot_to_imu(recordings: dict[str, DotRecording], fps: float | None = None, al
         unsynced = [r.path.name for r in recs if r.synced is False]
         if len(recs) > 1 and unsynced:
             raise InputError(next(r.path for r in recs if r.synced is False), "SyncStatus",
-                             f"{', '.join(unsynced)} say{'s' if len(unsynced) == 1 else ''} Un-synced: their SampleTimeFine clocks are not shared; "
+                             f"{', '.join(unsynced)} say{'s' if len(unsynced) == 1 else ''} Un-synced: their "
+                             "SampleTimeFine clocks are not shared; "
                              "synchronise the sensors in the DOT app, or align on the first samples (--align start)")
     # one time base: each clock taken modulo 2^32 to the wrap nearest the first sensor's start
     ref = recs[0].time_us[0]
     times = []
     for r in recs:
-        t = r.time_us - r.time_us[0] if align == "start" else r.time_us - round((r.time_us[0] - ref) / WRAP) * WRAP - ref
+        if align == "start":
+            t = r.time_us - r.time_us[0]
+        else:
+            t = r.time_us - round((r.time_us[0] - ref) / WRAP) * WRAP - ref
         times.append(t.astype(np.float64))
     for r, t in zip(recs, times):
         gap = np.diff(t).max() * 1e-6

@@ -195,5 +195,6 @@ def _load_segments(data, path: Path) -> tuple[tuple[str, int, int], ...]:
     if names.ndim != 1 or names.dtype.kind not in "US":
         raise InputError(path, "segment_names", f"must be (K,) strings, got {names.dtype} {names.shape}")
     if frames.shape != (len(names), 2) or frames.dtype.kind not in "iu":
-        raise InputError(path, "segment_frames", f"must be ({len(names)}, 2) integers, got {frames.dtype} {frames.shape}")
+        raise InputError(path, "segment_frames",
+                         f"must be ({len(names)}, 2) integers, got {frames.dtype} {frames.shape}")
     return tuple((str(n), int(a), int(b)) for n, (a, b) in zip(names.tolist(), frames.tolist()))
