@@ -47,7 +47,8 @@ def test_clipped_accelerometer_is_said_and_counted(tmp_path, capsys, caplog):
     assert code == 0 and stats["sensor_flags"] == {"right_lower_leg": {"acc_clipped": 3}}
     assert "sensor 4 (right_lower_leg) accelerometer clipped" in caplog.text
     last = capsys.readouterr().err.splitlines()[-1]
-    assert last == "stream: sensor status: right_lower_leg acc clipped in 3 of 180 samples"
+    assert last == f"stream: sensor status: right_lower_leg acc clipped in 3 of {stats['frames']} samples"
+    assert stats["frames"] + stats["dropped"] == 180
 
 
 def test_missing_sensor_is_said_and_counted(tmp_path, capsys, caplog):
@@ -60,9 +61,10 @@ def test_missing_sensor_is_said_and_counted(tmp_path, capsys, caplog):
     rec.status[:, 4], rec.quat_q14[:, 4], rec.acc_raw[:, 4] = 0, [16384, 0, 0, 0], 0  # as the ESP32 example sends
     save_recording(tmp_path / "missing.pimu", rec)
     code, stats = _play(tmp_path, tmp_path / "missing.pimu", "--writer", "c")
-    assert code == 0 and stats["sensor_flags"] == {"head": {"not_valid": 60}}
+    n = stats["frames"]  # the C writer may start before the host's first read: all but a frame or two
+    assert code == 0 and n >= 55 and stats["sensor_flags"] == {"head": {"not_valid": n}}
     assert "sensor 5 (head) not valid (the sensor did not answer" in caplog.text
-    assert capsys.readouterr().err.splitlines()[-1] == "stream: sensor status: head not valid in 60 of 60 samples"
+    assert capsys.readouterr().err.splitlines()[-1] == f"stream: sensor status: head not valid in {n} of {n} samples"
 
 
 def test_wrong_baud_rate_says_what_to_check(tmp_path, capsys):
