@@ -120,6 +120,7 @@ def placement(path: Path) -> None:
                 dy = -0.12 if s.name == "pelvis" else 0.12
                 ax.annotate(f"{i + 1} {s.name} (mux ch {i})", (x, p[v]), (x + dx, p[v] + dy), fontsize=8,
                             ha="left" if dx > 0 else "right", arrowprops={"arrowstyle": "-", "lw": 0.7}, zorder=4)
+        ax.margins(0.12)  # the sensors sit on the skin, outside the bones' extent (the sacrum in the side view)
         ax.set_aspect("equal")
         ax.set_title(title, fontsize=9)
         ax.axis("off")
