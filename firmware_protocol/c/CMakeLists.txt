@@ -40,3 +40,20 @@ add_test(NAME golden_vectors
          COMMAND ${CMAKE_COMMAND} -DGEN=$<TARGET_FILE:gen_vectors> -DVDEV=$<TARGET_FILE:virtual_device>
                  -DOUT=${CMAKE_CURRENT_BINARY_DIR}/vectors -DREF=${PA_VECTORS_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_vectors.cmake)
+
+# The device library on an emulated Cortex-M3 (firmware_protocol/qemu): a bare-metal image for
+# QEMU's mps2-an385, built with the Arm cross compiler as a project of its own (another
+# toolchain) when that compiler is there and POSEAUG_PYTHON (a Python with poseaug_stream, which
+# makes the image's motion table) is given; make test-firmware gives both.
+set(POSEAUG_PYTHON "" CACHE FILEPATH "Python with poseaug_stream importable (the QEMU image's motion table)")
+find_program(PA_ARM_GCC arm-none-eabi-gcc)
+if(PA_ARM_GCC AND POSEAUG_PYTHON)
+  include(ExternalProject)
+  set(PA_QEMU_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../qemu)
+  ExternalProject_Add(qemu_device
+    SOURCE_DIR ${PA_QEMU_DIR}
+    BINARY_DIR ${CMAKE_CURRENT_BINARY_DIR}/qemu
+    CMAKE_ARGS -DCMAKE_TOOLCHAIN_FILE=${PA_QEMU_DIR}/arm-none-eabi.cmake -DPOSEAUG_PYTHON=${POSEAUG_PYTHON}
+    INSTALL_COMMAND ""
+    BUILD_ALWAYS ON)
+endif()

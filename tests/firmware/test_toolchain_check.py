@@ -110,3 +110,64 @@ def test_the_device_check_stops_at_the_missing_toolchain(machine, tmp_path):
     assert r.stderr.splitlines() == ["check_device_build: arm-none-eabi-gcc is missing: install the Debian package "
                                      "gcc-arm-none-eabi as root (sudo apt-get install -y gcc-arm-none-eabi), then run "
                                      "make test again"]
+
+
+@pytest.fixture
+def two_tools(tmp_path):
+    """A fake machine for ``ensure_toolchain.sh arm-none-eabi-gcc qemu-system-arm``: ``setup(uid,
+    have)`` puts the tools in ``have`` on PATH; apt-get's install puts the named package's tool there."""
+    bin_dir, log = tmp_path / "bin", tmp_path / "apt.log"
+    bin_dir.mkdir()
+    tool_of = {"gcc-arm-none-eabi": "arm-none-eabi-gcc", "qemu-system-arm": "qemu-system-arm"}
+
+    def setup(uid: int, have: tuple[str, ...] = ()):
+        _fake(bin_dir, "id", f'[ "$1" = "-u" ] && echo {uid}')
+        for tool in have:
+            _fake(bin_dir, tool, "exit 0")
+        cases = "".join(f'*" {pkg}") printf "#!{SH}\\nexit 0\\n" > "{bin_dir}/{tool}"; /bin/chmod 755 "{bin_dir}/{tool}";; '
+                        for pkg, tool in tool_of.items())
+        _fake(bin_dir, "apt-get", f'echo "$@" >> "{log}"\ncase " $*" in {cases} esac\nexit 0')
+
+    def run(*tools: str) -> subprocess.CompletedProcess:
+        env = {"PATH": str(bin_dir), "HOME": str(tmp_path)}
+        return subprocess.run([SH, str(ENSURE), *tools], capture_output=True, text=True, env=env, timeout=30)
+
+    def installs() -> list[str]:
+        return [c for c in (log.read_text().splitlines() if log.exists() else []) if c.startswith("install")]
+
+    return setup, run, installs
+
+
+def test_make_test_installs_the_emulator_without_its_recommends(two_tools):
+    setup, run, installs = two_tools
+    setup(uid=0, have=("arm-none-eabi-gcc",))
+    r = run("arm-none-eabi-gcc", "qemu-system-arm")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "check_device_build: qemu-system-arm missing, installing qemu-system-arm with apt-get\n"
+    # the GTK display and other boards' firmware are recommends: not needed for a headless board
+    assert installs() == ["install -y -qq -o DPkg::Lock::Timeout=600 --no-install-recommends qemu-system-arm"]
+
+
+def test_both_missing_are_installed_each_with_its_options(two_tools):
+    setup, run, installs = two_tools
+    setup(uid=0)
+    r = run("arm-none-eabi-gcc", "qemu-system-arm")
+    assert r.returncode == 0, r.stderr
+    assert installs() == ["install -y -qq -o DPkg::Lock::Timeout=600 gcc-arm-none-eabi",  # newlib is a recommend
+                          "install -y -qq -o DPkg::Lock::Timeout=600 --no-install-recommends qemu-system-arm"]
+    assert run("arm-none-eabi-gcc", "qemu-system-arm").stdout == ""  # now there: nothing to do
+
+
+def test_not_root_names_every_missing_tool_in_one_line(two_tools):
+    setup, run, installs = two_tools
+    setup(uid=1000)
+    r = run("arm-none-eabi-gcc", "qemu-system-arm")
+    assert r.returncode == 1 and installs() == [] and r.stdout == ""
+    assert r.stderr == ("check_device_build: arm-none-eabi-gcc and qemu-system-arm are missing: install the Debian "
+                        "packages gcc-arm-none-eabi qemu-system-arm as root (sudo apt-get install -y gcc-arm-none-eabi "
+                        "&& sudo apt-get install -y --no-install-recommends qemu-system-arm), then run make test again\n")
+    setup(uid=1000, have=("arm-none-eabi-gcc",))
+    assert run("arm-none-eabi-gcc", "qemu-system-arm").stderr == (
+        "check_device_build: qemu-system-arm is missing: install the Debian package qemu-system-arm as root "
+        "(sudo apt-get install -y --no-install-recommends qemu-system-arm), then run make test again\n")
+    assert run().returncode == 0  # the default is the cross compiler alone (check_device_build.sh)

@@ -6,7 +6,9 @@ like ``/dev/ttyUSB0``) and writes frames to the master side at the recorded rate
 ``speed``. It behaves like the wearable of PROTOCOL.md: a ``device_info`` frame when a host
 opens the port, ``imu_sample`` frames with consecutive seqs and device timestamps, a ``status``
 heartbeat, and an ``ack`` for every command (``cmd_start`` / ``cmd_stop`` / ``cmd_set_rate`` /
-``cmd_identify`` / ``cmd_get_info``; duplicates from resends are answered too).
+``cmd_identify`` / ``cmd_get_info``; duplicates from resends are answered too). With
+``boot_idle`` it waits for ``cmd_start`` as the firmware does; the ``drop_commands`` fault loses
+the first N commands on the way in, so the host has to resend.
 
 The schedule starts when a host opens the port (the master stops reporting hang-up), after a
 short settle so the opener's input flush cannot swallow frames. Faults (:mod:`.faults`) drop
@@ -67,6 +69,8 @@ class MockDeviceConfig:
             exercise the host's clock mapping).
         settle_s: wait after a host opens the port before writing (its open flushes input).
         linger_s: keep the port open after the last frame so the host can read it all.
+        boot_idle: send nothing but control frames until a ``cmd_start`` (as the firmware of
+            ``firmware_protocol`` does); default False: stream as soon as a host opens the port.
         faults: see :class:`FaultConfig`.
     """
 
@@ -81,6 +85,7 @@ class MockDeviceConfig:
     clock_offset_us: int = 0
     settle_s: float = 0.05
     linger_s: float = 0.5
+    boot_idle: bool = False
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -110,6 +115,7 @@ class MockDeviceStats:
     control_frames: int = 0
     status_frames: int = 0
     commands: int = 0
+    commands_dropped: int = 0
     bad_commands: int = 0
     disconnects: int = 0
     host_attaches: int = 0
@@ -188,7 +194,7 @@ class MockDevice:
         self._master: int | None = None
         self.port: str | None = None
         self._seq = config.start_seq & 0xFFFF
-        self._streaming = True
+        self._streaming = not config.boot_idle
         self._attached_at: float | None = None
         self._reader = _CommandReader()
         self._stop = threading.Event()
@@ -350,6 +356,9 @@ class MockDevice:
 
     def _answer(self, frame) -> None:
         self.stats.commands += 1
+        if isinstance(frame, (Command, UnknownFrame)) and self.faults.command():
+            self.stats.commands_dropped += 1  # lost on the way in: no effect, no ack
+            return
         kind = frame.msg_type
         result = AckResult.OK
         if isinstance(frame, Command):

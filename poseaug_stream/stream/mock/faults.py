@@ -1,7 +1,9 @@
-"""Fault injection for the mock device: dropped frames, corrupted bytes, timing jitter, disconnects.
+"""Fault injection for the mock device: dropped frames, corrupted bytes, timing jitter, disconnects,
+and host commands lost on the way in.
 
 Pure and seeded (no port, no clock): :meth:`FaultInjector.frame` decides what happens to one
-``imu_sample`` frame's wire bytes. Faults touch IMU frames only, never the control frames
+``imu_sample`` frame's wire bytes, :meth:`FaultInjector.command` whether a received command is
+lost. Frame faults touch IMU frames only, never the control frames
 (``device_info``, ``status``, ``ack``), and never the last frame of a replay, so a receiver's
 sequence accounting closes exactly: IMU frames received + frames counted as dropped = IMU frames
 the device produced. Corruption replaces bytes of the COBS body (any value, 0x00 included, which
@@ -30,6 +32,8 @@ class FaultConfig:
         disconnect_at_s: device-clock times (s since the stream started) at which the device is
             unplugged: the pty closes and its link disappears.
         disconnect_for_s: wall-clock seconds each disconnect lasts before the device reappears.
+        drop_commands: the first N command frames from the host (resends included) are lost on
+            the way in: no effect, no ack (the host must resend, PROTOCOL.md 3.4).
         seed: the random generator's seed.
     """
 
@@ -38,6 +42,7 @@ class FaultConfig:
     jitter_ms: float = 0.0
     disconnect_at_s: tuple[float, ...] = ()
     disconnect_for_s: float = 1.0
+    drop_commands: int = 0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -49,11 +54,13 @@ class FaultConfig:
             raise ValueError(f"jitter_ms must be >= 0, got {self.jitter_ms}")
         if self.disconnect_for_s < 0 or any(t < 0 for t in self.disconnect_at_s):
             raise ValueError("disconnect times and duration must be >= 0")
+        if isinstance(self.drop_commands, bool) or not isinstance(self.drop_commands, int) or self.drop_commands < 0:
+            raise ValueError(f"drop_commands must be an integer >= 0, got {self.drop_commands!r}")
         object.__setattr__(self, "disconnect_at_s", tuple(sorted(float(t) for t in self.disconnect_at_s)))
 
     @property
     def any(self) -> bool:
-        return bool(self.drop or self.corrupt or self.jitter_ms or self.disconnect_at_s)
+        return bool(self.drop or self.corrupt or self.jitter_ms or self.disconnect_at_s or self.drop_commands)
 
     def as_json(self) -> dict:
         return asdict(self)
@@ -64,14 +71,15 @@ class FaultStats:
     dropped: int = 0
     corrupted_frames: int = 0
     corrupted_bytes: int = 0
+    commands_dropped: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
 class FaultInjector:
-    """Seeded decisions per IMU frame: ``frame(wire, last) -> bytes | None`` (None = dropped)
-    and ``delay_s()`` for the write time."""
+    """Seeded decisions per IMU frame: ``frame(wire, last) -> bytes | None`` (None = dropped),
+    ``delay_s()`` for the write time, and ``command() -> bool`` (True = lose this command)."""
 
     def __init__(self, config: FaultConfig):
         self.config = config
@@ -96,6 +104,13 @@ class FaultInjector:
                 self.stats.corrupted_bytes += int(hits.size)
                 return buf.tobytes()
         return wire
+
+    def command(self) -> bool:
+        """True while the first ``drop_commands`` received commands are being lost."""
+        if self.stats.commands_dropped < self.config.drop_commands:
+            self.stats.commands_dropped += 1
+            return True
+        return False
 
     def delay_s(self) -> float:
         j = self.config.jitter_ms
