@@ -6,9 +6,12 @@ Copies are generated once per augmentation source at the largest factor any arm 
 factor ``k`` takes copies ``0 .. k-1``: the 1x set is inside the 2x set, and so on, so the
 factors differ by data only.
 
-An augmentation *source* is (decoder, physics): the kinematic copies of a decoder's VAE, and the
-same copies after stage 2. The no-physics ablation therefore trains on exactly the copies that
-physics starts from.
+An augmentation *source* is (VAE condition, decoder, physics): the kinematic copies of a VAE
+with that decoder, either trained on the basic set ("self") or the pretrained ``[prior]`` file
+("prior"), and the same copies after stage 2. The no-physics ablation therefore trains on exactly
+the copies that physics starts from, and prior and self copies never mix. A source's *tag* names
+its folders and units: the decoder for "self" (as before priors existed), ``prior-<decoder>``
+for "prior".
 
 Training sets are dataset folders holding only an ``index.json`` (files referenced by relative
 path): the basic ``train`` clips and copies in the ``train`` split, the basic ``val`` clips as
@@ -34,14 +37,31 @@ class StudyError(PoseaugError):
 
 @dataclass(frozen=True)
 class Source:
-    """Where augmented copies come from: a VAE decoder, with or without stage 2."""
+    """Where augmented copies come from: a VAE (``vae`` condition, ``decoder``), with or without stage 2."""
 
     decoder: str
     physics: bool
+    vae: str = "self"
+
+    @property
+    def tag(self) -> str:
+        """The generator's name in unit keys and folders: ``poseaugment``, ``prior-poseaugment``."""
+        return source_tag(self.vae, self.decoder)
 
     @property
     def key(self) -> str:
-        return f"{self.decoder}-{'physics' if self.physics else 'kinematic'}"
+        return f"{self.tag}-{'physics' if self.physics else 'kinematic'}"
+
+
+def source_tag(vae: str, decoder: str) -> str:
+    """See :attr:`Source.tag`."""
+    return decoder if vae == "self" else f"{vae}-{decoder}"
+
+
+def parse_source_tag(tag: str) -> tuple[str, str]:
+    """``"prior-mvae"`` -> ``("prior", "mvae")``, ``"poseaugment"`` -> ``("self", "poseaugment")``."""
+    vae, _, decoder = tag.partition("-")
+    return (vae, decoder) if decoder and vae != "self" else ("self", tag)
 
 
 @dataclass(frozen=True)
@@ -63,27 +83,27 @@ class Variant:
     def source(self) -> Source | None:
         if self.arm.kind != "poseaug":
             return None
-        return Source(self.arm.decoder, self.arm.physics)
+        return Source(self.arm.decoder, self.arm.physics, self.arm.vae)
 
 
 def plan_variants(config: ExperimentConfig) -> list[Variant]:
     """Every variant, baseline first, then in the config's arm order and by factor."""
-    arms = [config.baseline] + [a for a in config.arms if a.kind != "noaug"]
+    arms = [config.baseline] + [a for a in config.arms if a != config.baseline]
     return [Variant(a, f) for a in arms for f in a.factors]
 
 
 def decoder_times(config: ExperimentConfig) -> dict[str, int]:
-    """The copies to generate per decoder: the largest factor any arm takes from it."""
+    """The copies to generate per generator (:attr:`Source.tag`): the largest factor any arm takes from it."""
     out: dict[str, int] = {}
     for v in plan_variants(config):
         if v.source is not None:
-            out[v.source.decoder] = max(out.get(v.source.decoder, 0), v.factor)
+            out[v.source.tag] = max(out.get(v.source.tag, 0), v.factor)
     return out
 
 
 def physics_decoders(config: ExperimentConfig) -> list[str]:
-    """The decoders whose copies go through stage 2 (some arm uses them with physics)."""
-    return sorted({v.source.decoder for v in plan_variants(config) if v.source is not None and v.source.physics})
+    """The generators (tags) whose copies go through stage 2 (some arm uses them with physics)."""
+    return sorted({v.source.tag for v in plan_variants(config) if v.source is not None and v.source.physics})
 
 
 def copy_path(copies_dir: Path, clip: Path, k: int) -> Path:
@@ -164,7 +184,8 @@ def run_epochs(config: ExperimentConfig, basic_frames: int, train_frames: int) -
 def mocap_config(config: ExperimentConfig, variant: Variant, seed: int, basic_frames: int, train_frames: int):
     """The TransPose :class:`~poseaug_stream.mocap.train.TrainConfig` of one run."""
     return replace(config.transpose, seed=int(seed), jitter=float(variant.arm.sigma),
-                   epochs=run_epochs(config, basic_frames, train_frames), threads=config.study.threads)
+                   epochs=run_epochs(config, basic_frames, train_frames), threads=config.study.threads,
+                   imu_noise=config.imu_noise(variant.arm))
 
 
 def measure_copies(clips: list[Path], copies_dir: Path, times: int) -> dict[str, float]:

@@ -11,7 +11,12 @@ File layout (every table optional except ``[[arms]]``; see ``examples/experiment
     [transpose]   any field of poseaug_stream.mocap.train.TrainConfig except ``seed``, ``jitter``
                   and ``threads`` (the study and the arms give them), plus ``budget``
     [[arms]]      name, kind = "noaug" | "jitter" | "poseaug", and the kind's settings (ArmConfig)
-    [quick]       the ``--quick`` profile: tables merged over the ones above (``arms`` replaces)
+    [prior]       a pretrained VAE for the arms with ``vae = "prior"``: file, latent_scale (PriorSettings)
+    [[basic_sets]] several basic sets, one study each (see :mod:`.suite`): name, data (keys merged
+                  over [data]), arms (the names of the arms run on it; default all)
+    [reference]   with [[basic_sets]]: NoAug trained once on a corpus (ReferenceSettings)
+    [quick]       the ``--quick`` profile: tables merged over the ones above (``arms`` and
+                  ``basic_sets`` replace)
     [profiles.X]  more profiles of the same form, chosen with ``--profile X`` (e.g. a longer
                   budget on fewer arms to check a finding of the main study)
 
@@ -38,6 +43,7 @@ else:  # pragma: no cover - py3.10
     import tomli as tomllib
 
 ARM_KINDS = ("noaug", "jitter", "poseaug")
+VAE_CONDITIONS = ("self", "prior")  # the VAE trained on the basic set, or the [prior] file
 DATA_KINDS = ("bandai", "generated", "dataset")
 BUDGETS = ("epochs", "updates")
 EXECUTORS = ("process", "serial")
@@ -182,14 +188,21 @@ class ArmConfig:
 
     Attributes:
         name: shown in the table (unique; its slug names the run folders).
-        kind: "noaug" (the basic set only; exactly one arm, the baseline of every relative
-            change), "jitter" (the basic set with IMU-space Gaussian noise of ``sigma`` on the 72
-            TransPose inputs, a new draw every epoch) or "poseaug" (the basic set plus
-            ``factor`` augmented copies of each clip, for every factor in ``times``).
+        kind: "noaug" (the basic set only; the first noaug arm is the study's baseline, the
+            default ``compare_to`` of every other arm), "jitter" (the basic set with IMU-space
+            Gaussian noise of ``sigma`` on the 72 TransPose inputs, a new draw every epoch) or
+            "poseaug" (the basic set plus ``factor`` augmented copies of each clip, for every
+            factor in ``times``).
         sigma: Jitter's standard deviation on the normalised network inputs.
         times: augmentation factors of a "poseaug" arm (1 = one copy per clip: 2x the data).
         physics: "poseaug": run stage 2 on the copies (False: the "Ours-opt" ablation).
         decoder: "poseaug": the VAE decoder, "poseaugment" or "mvae" (the "MVAE+opt" ablation).
+        vae: "poseaug": where the VAE comes from, "self" (trained on the basic set) or "prior"
+            (the pretrained ``[prior]`` file, never trained here).
+        imu_noise: the training IMU's sensor noise preset (None: ``[transpose] imu_noise``);
+            "none" is the paper's setting (the official code adds no sensor noise).
+        compare_to: the noaug arm this arm's relative changes are against, seed by seed (None:
+            the baseline). The test set is the same for every arm.
         note: free text for the table's notes.
     """
 
@@ -199,10 +212,14 @@ class ArmConfig:
     times: tuple[int, ...] = ()
     physics: bool = True
     decoder: str = "poseaugment"
+    vae: str = "self"
+    imu_noise: str | None = None
+    compare_to: str | None = None
     note: str = ""
 
     def __post_init__(self) -> None:
         from poseaug_stream.augment.vae import DECODERS
+        from poseaug_stream.imu.noise import NOISE_PRESETS
 
         if not isinstance(self.name, str) or not slugify(self.name):
             raise ValueError(f"name must contain a letter or digit, got {self.name!r}")
@@ -216,9 +233,13 @@ class ArmConfig:
                 raise ValueError(f"times must be <= {MAX_FACTOR}, got {list(self.times)}")
             if self.decoder not in DECODERS:
                 raise ValueError(f"decoder must be one of {DECODERS}, got {self.decoder!r}")
+            if self.vae not in VAE_CONDITIONS:
+                raise ValueError(f"vae must be one of {VAE_CONDITIONS}, got {str(self.vae)[:40]!r}")
             object.__setattr__(self, "times", tuple(sorted(self.times)))
         elif self.times:
             raise ValueError(f"times applies to kind = 'poseaug' only (this arm is {self.kind!r})")
+        elif self.vae != "self":
+            raise ValueError(f"vae applies to kind = 'poseaug' only (this arm is {self.kind!r})")
         if self.kind == "jitter":
             if not (self.sigma > 0 and math.isfinite(self.sigma)):
                 raise ValueError(f"sigma must be > 0 with kind = 'jitter', got {self.sigma!r}")
@@ -226,6 +247,10 @@ class ArmConfig:
             raise ValueError(f"sigma applies to kind = 'jitter' only (this arm is {self.kind!r})")
         if not isinstance(self.physics, bool):
             raise ValueError(f"physics must be true or false, got {self.physics!r}")
+        if self.imu_noise is not None and self.imu_noise not in NOISE_PRESETS:
+            raise ValueError(f"imu_noise must be one of {NOISE_PRESETS}, got {str(self.imu_noise)[:40]!r}")
+        if self.compare_to is not None and not (isinstance(self.compare_to, str) and self.compare_to):
+            raise ValueError(f"compare_to must be an arm's name, got {self.compare_to!r}")
 
     @property
     def slug(self) -> str:
@@ -235,6 +260,103 @@ class ArmConfig:
     def factors(self) -> tuple[int, ...]:
         """The augmentation factors of the arm's variants (0 for the arms without copies)."""
         return self.times if self.kind == "poseaug" else (0,)
+
+
+def arm_problems(arms: tuple[ArmConfig, ...]) -> list[tuple[int | None, str]]:
+    """What is wrong with a set of arms as a whole: ``(index of the arm or None, reason)``.
+
+    Names must differ after slugging; at least one noaug arm (the first is the baseline, which
+    compares to nothing); a ``compare_to`` names another noaug arm of the same study, and noaug
+    arms compare to the baseline only (so comparisons never chain)."""
+    if not arms:
+        return [(None, "no arms")]
+    slugs = [a.slug for a in arms]
+    dup = sorted({s for s in slugs if slugs.count(s) > 1})
+    if dup:
+        return [(None, f"arm names must differ (after slugging): {dup}")]
+    noaug = [a for a in arms if a.kind == "noaug"]
+    if not noaug:
+        return [(None, "at least one arm of kind 'noaug' (the baseline) is required")]
+    by_name = {a.name: a for a in arms}
+    out: list[tuple[int | None, str]] = []
+    for i, a in enumerate(arms):
+        if a.compare_to is None:
+            continue
+        target = by_name.get(a.compare_to)
+        if a is noaug[0]:
+            out.append((i, "the baseline (the first noaug arm) compares to nothing: remove compare_to"))
+        elif target is None:
+            out.append((i, f"compare_to {a.compare_to!r} is not an arm of this study "
+                           f"(arms: {', '.join(by_name)})"))
+        elif target.kind != "noaug":
+            out.append((i, f"compare_to must name a noaug arm; {a.compare_to!r} is {target.kind!r}"))
+        elif target is a:
+            out.append((i, "compare_to names the arm itself"))
+        elif a.kind == "noaug" and target is not noaug[0]:
+            out.append((i, f"a noaug arm compares to the baseline {noaug[0].name!r} only"))
+    return out
+
+
+@dataclass(frozen=True)
+class PriorSettings:
+    """The pretrained VAE of the ``vae = "prior"`` arms (``[prior]``).
+
+    Attributes:
+        file: its ``vae.pt`` (safetensors, :func:`~poseaug_stream.augment.vae.load_vae`); a
+            relative path in the config is relative to the config file.
+        latent_scale: its sampling spread (None: the file's ``recommended_latent_scale``, chosen
+            on validation data when it was shipped, else ``[generation] latent_scale``).
+    """
+
+    file: str
+    latent_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        from poseaug_stream.augment.vae import MAX_LATENT_SCALE
+
+        if not isinstance(self.file, str) or not self.file:
+            raise ValueError(f"file must be a path, got {self.file!r}")
+        v = self.latent_scale
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not 0.0 < float(v) <= MAX_LATENT_SCALE):
+            raise ValueError(f"latent_scale must be a number in (0, {MAX_LATENT_SCALE:g}], got {v!r}")
+
+
+@dataclass(frozen=True)
+class ReferenceSettings:
+    """``[reference]``: NoAug TransPose trained once on a whole corpus (the paper's "full AMASS"
+    row), scored on every basic set's test set.
+
+    Attributes:
+        corpus: a corpus config (:mod:`poseaug_stream.data.corpus`; its rule keeps reserved
+            clips out), relative to the study config.
+        epochs: TransPose epochs on the corpus's train split ("epochs" budget; val = its val split).
+        seeds: TransPose seeds (each pairs with the basic sets' NoAug of the same seed).
+        name: shown in the row "Reference: NoAug on the <name> corpus" (default: the corpus's name).
+        source: the corpus's motion folder when no ``--corpus-source`` is given (for small
+            checks; a folder that is not there skips the reference).
+        workers: BVH import processes of the corpus build.
+    """
+
+    corpus: str
+    epochs: int
+    seeds: tuple[int, ...] = (0,)
+    name: str = ""
+    source: str = ""
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.corpus, str) or not self.corpus:
+            raise ValueError(f"corpus must be a corpus config path, got {self.corpus!r}")
+        for key in ("epochs", "workers"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{key} must be a positive integer, got {v!r}")
+        object.__setattr__(self, "seeds", _int_tuple("seeds", self.seeds, 0))
+        if not self.seeds:
+            raise ValueError("seeds must not be empty")
+        if not isinstance(self.name, str) or not isinstance(self.source, str):
+            raise ValueError("name and source must be strings")
 
 
 @dataclass(frozen=True)
@@ -258,26 +380,41 @@ class ExperimentConfig:
     budget: str = "epochs"
     source: str = ""  # the config file
     profile: str = "full"  # "full", "quick" or a [profiles.X] name
+    prior: PriorSettings | None = None
+    # In a suite (several [[basic_sets]]): the basic set's name and the suite's reference, which
+    # the suite trains once and this study's report shows; "" and None for a single study.
+    basic_set: str = ""
+    reference: ReferenceSettings | None = None
 
     def __post_init__(self) -> None:
         if self.budget not in BUDGETS:
             raise ValueError(f"budget must be one of {BUDGETS}, got {self.budget!r}")
-        if not self.arms:
-            raise ValueError("no arms")
-        slugs = [a.slug for a in self.arms]
-        dup = sorted({s for s in slugs if slugs.count(s) > 1})
-        if dup:
-            raise ValueError(f"arm names must differ (after slugging): {dup}")
-        base = [a.name for a in self.arms if a.kind == "noaug"]
-        if len(base) != 1:
-            raise ValueError(f"exactly one arm of kind 'noaug' (the baseline) is required, got {base}")
+        problems = arm_problems(self.arms)
+        if problems:
+            i, reason = problems[0]
+            raise ValueError(reason if i is None else f"arm {self.arms[i].name!r}: {reason}")
+        if self.prior is None:
+            needs = [a.name for a in self.arms if a.kind == "poseaug" and a.vae == "prior"]
+            if needs:
+                raise ValueError(f"arms {needs} use vae = 'prior' but there is no [prior] table")
 
     @property
     def baseline(self) -> ArmConfig:
+        """The first noaug arm: absolute errors in the table, the default ``compare_to``."""
         return next(a for a in self.arms if a.kind == "noaug")
 
     def arm(self, name: str) -> ArmConfig:
         return next(a for a in self.arms if a.name == name)
+
+    def compare_to(self, arm: ArmConfig) -> ArmConfig | None:
+        """The arm ``arm``'s relative changes are against (None for the baseline itself)."""
+        if arm.compare_to is not None:
+            return self.arm(arm.compare_to)
+        return None if arm == self.baseline else self.baseline
+
+    def imu_noise(self, arm: ArmConfig) -> str:
+        """The training IMU noise preset of ``arm``'s runs."""
+        return self.transpose.imu_noise if arm.imu_noise is None else arm.imu_noise
 
     def as_json(self) -> dict[str, Any]:
         """Plain-JSON form (for results.json and the fingerprints)."""
@@ -289,13 +426,17 @@ class ExperimentConfig:
                 "generation": plain(self.generation), "physics": plain(self.physics),
                 "transpose": plain(self.transpose), "arms": [plain(a) for a in self.arms],
                 "per_seed_augmentation": self.per_seed_augmentation, "budget": self.budget,
-                "source": self.source, "profile": self.profile}
+                "source": self.source, "profile": self.profile,
+                "prior": None if self.prior is None else plain(self.prior), "basic_set": self.basic_set,
+                "reference": None if self.reference is None else plain(self.reference)}
 
 
 # ---------------------------------------------------------------------------------------------
 # Reading the file
 
-_SECTIONS = ("study", "data", "vae", "generation", "physics", "transpose", "arms", "quick", "profiles")
+_SECTIONS = ("study", "data", "vae", "generation", "physics", "transpose", "arms", "prior", "basic_sets",
+             "reference", "quick", "profiles")
+SUITE_SECTIONS = ("basic_sets", "reference")  # read by :mod:`.suite`, not by a single study
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -347,16 +488,10 @@ def _apply_profile(raw: dict[str, Any], source: Path, profile: str) -> dict[str,
     return merged
 
 
-def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bool = False,
-                 profile: str | None = None) -> ExperimentConfig:
-    """An :class:`ExperimentConfig` from the parsed TOML ``raw`` (paths relative to ``source``'s folder),
-    with the ``profile`` (``quick=True`` is ``profile="quick"``) merged over its tables."""
-    from poseaug_stream.augment.generate import GenerationConfig
-    from poseaug_stream.augment.physics.config import PhysicsConfig
-    from poseaug_stream.augment.train_vae import TrainConfig as VAETrainConfig
-    from poseaug_stream.mocap.train import TrainConfig as MocapTrainConfig
-
-    source = Path(source)
+def select_profile(raw: dict[str, Any], source: Path, quick: bool = False,
+                   profile: str | None = None) -> tuple[dict[str, Any], str]:
+    """``raw`` with ``profile`` (``quick=True``: "quick") merged over it and its profile tables
+    dropped, and the profile's name ("full" without one)."""
     unknown = sorted(set(raw) - set(_SECTIONS))
     if unknown:
         raise InputError(source, unknown[0], f"unknown table (known: {', '.join(_SECTIONS)})")
@@ -365,16 +500,68 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
             raise InputError(source, "profile", f"--quick and --profile {profile} exclude each other")
         profile = "quick"
     if profile is not None:
-        raw = _apply_profile(raw, source, profile)
-    else:
-        raw = {k: v for k, v in raw.items() if k not in ("quick", "profiles")}
-    base = source.parent
-    study = _build(StudySettings, raw.get("study", {}), source, "study")
-    data_table = dict(raw.get("data", {}))
+        return _apply_profile(raw, source, profile), profile
+    return {k: v for k, v in raw.items() if k not in ("quick", "profiles")}, "full"
+
+
+def resolve_data_paths(table: dict[str, Any], base: Path) -> dict[str, Any]:
+    """A ``[data]`` table with its folder paths made absolute (relative to ``base``)."""
+    table = dict(table)
     for key in ("bandai_dir", "path"):
-        if isinstance(data_table.get(key), str) and data_table[key]:
-            data_table[key] = _resolve(base, data_table[key])
-    data = _build(DataSettings, data_table, source, "data")
+        if isinstance(table.get(key), str) and table[key]:
+            table[key] = _resolve(base, table[key])
+    return table
+
+
+def parse_arms(arms_raw: Any, source: Path) -> tuple[ArmConfig, ...]:
+    """The ``[[arms]]`` tables, each checked alone and all together (errors name ``arms[i] (NAME)``)."""
+    if not isinstance(arms_raw, list) or not arms_raw:
+        raise InputError(source, "arms", "at least one [[arms]] table is required")
+    arms = []
+    for i, table in enumerate(arms_raw):
+        if not isinstance(table, dict):
+            raise InputError(source, f"arms[{i}]", "must be a table")
+        if "name" not in table or "kind" not in table:
+            raise InputError(source, _arm_where(i, table.get("name")), "name and kind are required")
+        arms.append(_build(ArmConfig, table, source, _arm_where(i, table.get("name"))))
+    problems = arm_problems(tuple(arms))
+    if problems:
+        i, reason = problems[0]
+        raise InputError(source, "arms" if i is None else _arm_where(i, arms[i].name), reason)
+    return tuple(arms)
+
+
+def _arm_where(i: int, name: Any) -> str:
+    return f"arms[{i}]" + (f" ({name})" if name else "")
+
+
+def _parse_prior(table: Any, source: Path) -> PriorSettings:
+    if not isinstance(table, dict):
+        raise InputError(source, "prior", "must be a table")
+    if not isinstance(table.get("file"), str) or not table["file"]:
+        raise InputError(source, "prior.file", "required: the pretrained VAE's file (e.g. a shipped motion prior)")
+    path = Path(_resolve(source.parent, table["file"]))
+    if not path.is_file():
+        raise InputError(source, "prior.file", f"no such file: {path}")
+    return _build(PriorSettings, {**table, "file": str(path)}, source, "prior")
+
+
+def parse_study(raw: dict[str, Any], source: Path, profile: str = "full", *, data_where: str = "data",
+                arms: tuple[ArmConfig, ...] | None = None, basic_set: str = "",
+                reference: ReferenceSettings | None = None) -> ExperimentConfig:
+    """One study from ``raw`` (a profile already applied, no suite tables): the tables as
+    dataclasses; ``arms`` (already checked) replaces ``raw["arms"]``; ``data_where`` names the
+    data table in errors (a basic set's merged data)."""
+    from poseaug_stream.augment.generate import GenerationConfig
+    from poseaug_stream.augment.physics.config import PhysicsConfig
+    from poseaug_stream.augment.train_vae import TrainConfig as VAETrainConfig
+    from poseaug_stream.mocap.train import TrainConfig as MocapTrainConfig
+
+    study = _build(StudySettings, raw.get("study", {}), source, "study")
+    data_table = raw.get("data", {})
+    if not isinstance(data_table, dict):
+        raise InputError(source, data_where, "must be a table")
+    data = _build(DataSettings, resolve_data_paths(data_table, source.parent), source, data_where)
     vae = _build(VAETrainConfig, raw.get("vae", {}), source, "vae")
 
     gen_table = dict(raw.get("generation", {}))
@@ -397,35 +584,51 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
         raise InputError(source, "transpose.budget", f"must be one of {BUDGETS}, got {budget!r}")
     transpose = _build(MocapTrainConfig, tp_table, source, "transpose", skip=("seed", "jitter", "threads"))
 
-    arms_raw = raw.get("arms", [])
-    if not isinstance(arms_raw, list) or not arms_raw:
-        raise InputError(source, "arms", "at least one [[arms]] table is required")
-    arms = []
-    for i, table in enumerate(arms_raw):
-        where = f"arms[{i}]" + (f" ({table.get('name')})" if isinstance(table, dict) and table.get("name") else "")
-        if not isinstance(table, dict):
-            raise InputError(source, where, "must be a table")
-        if "name" not in table or "kind" not in table:
-            raise InputError(source, where, "name and kind are required")
-        arms.append(_build(ArmConfig, table, source, where))
+    arms = parse_arms(raw.get("arms", []), source) if arms is None else arms
+    prior = None if "prior" not in raw else _parse_prior(raw["prior"], source)
+    if prior is None:
+        for i, a in enumerate(arms):
+            if a.kind == "poseaug" and a.vae == "prior":
+                raise InputError(source, _arm_where(i, a.name),
+                                 "vae = 'prior' needs a [prior] table (file = the pretrained VAE)")
     try:
-        return ExperimentConfig(study, data, vae, generation, physics, transpose, tuple(arms), per_seed, budget,
-                                str(source), profile or "full")
+        return ExperimentConfig(study, data, vae, generation, physics, transpose, arms, per_seed, budget,
+                                str(source), profile, prior, basic_set, reference)
     except ValueError as exc:
         raise InputError(source, "arms", str(exc)) from None
+
+
+def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bool = False,
+                 profile: str | None = None) -> ExperimentConfig:
+    """An :class:`ExperimentConfig` from the parsed TOML ``raw`` (paths relative to ``source``'s folder),
+    with the ``profile`` (``quick=True`` is ``profile="quick"``) merged over its tables. A suite
+    (``[[basic_sets]]``) is read by :func:`~poseaug_stream.mocap.experiment.suite.parse_suite`."""
+    source = Path(source)
+    raw, name = select_profile(raw, source, quick, profile)
+    for key in SUITE_SECTIONS:
+        if key in raw:
+            what = ("a suite of basic sets: run it with `poseaug experiment run` or read it with "
+                    "poseaug_stream.mocap.experiment.suite.load_suite") if key == "basic_sets" else \
+                "[reference] needs [[basic_sets]] (the suite trains the reference once for all of them)"
+            raise InputError(source, key, what)
+    return parse_study(raw, source, name)
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """The parsed TOML of a study config file (errors name the file)."""
+    path = Path(path)
+    try:
+        return tomllib.loads(read_input_text(path, what="config file"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(path, None, "not valid TOML (nested too deeply)") from None
 
 
 def load_config(path: str | Path, quick: bool = False, profile: str | None = None) -> ExperimentConfig:
     """Read a study config file (TOML); ``quick`` applies its ``[quick]`` profile, ``profile`` a
     ``[profiles.NAME]`` one."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(read_input_text(path, what="config file"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, None, f"not valid TOML ({exc})") from None
-    except RecursionError:
-        raise InputError(path, None, "not valid TOML (nested too deeply)") from None
-    return parse_config(raw, path.resolve(), quick, profile)
+    return parse_config(read_config_file(path), Path(path).resolve(), quick, profile)
 
 
 def with_seeds(config: ExperimentConfig, seeds: tuple[int, ...]) -> ExperimentConfig:
@@ -438,5 +641,6 @@ def with_jobs(config: ExperimentConfig, jobs: int) -> ExperimentConfig:
     return replace(config, study=replace(config.study, jobs=jobs))
 
 
-__all__ = ["ARM_KINDS", "ArmConfig", "DataSettings", "ExperimentConfig", "StudySettings", "load_config",
-           "parse_config", "slugify", "with_jobs", "with_seeds"]
+__all__ = ["ARM_KINDS", "VAE_CONDITIONS", "ArmConfig", "DataSettings", "ExperimentConfig", "PriorSettings",
+           "ReferenceSettings", "StudySettings", "arm_problems", "load_config", "parse_config", "slugify",
+           "with_jobs", "with_seeds"]

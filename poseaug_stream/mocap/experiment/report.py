@@ -3,6 +3,8 @@
 Table convention (as the paper's): the NoAug row gives absolute errors; every other row the
 change relative to NoAug *trained with the same seed*, ``100 (x_arm - x_noaug) / x_noaug`` %,
 then mean +- sample standard deviation over the seeds (negative = lower error than NoAug).
+An arm with ``compare_to`` is relative to that noaug arm instead (marked "vs ..."); in a suite,
+the reference row (NoAug trained on a whole corpus) is relative to the basic set's NoAug.
 The plots show absolute errors against the augmentation factor (0 = no copies).
 
 Costs: each unit's wall time and CPU time (this process plus finished child processes, e.g. the
@@ -23,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from poseaug_stream.mocap.evaluate import METRIC_LABELS
+from poseaug_stream.mocap.experiment.arms import parse_source_tag
 from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text, read_json_object
 from poseaug_stream.utils.machine import cpu_model
 
@@ -53,25 +56,35 @@ def _mean_std(values: list[float]) -> dict[str, float]:
     return {"mean": float(a.mean()), "std": float(a.std(ddof=1)) if len(a) > 1 else 0.0, "n": int(len(a))}
 
 
-def summarize(runs: list[dict[str, Any]], variant_keys: list[str], baseline: str, test_set: str,
+def paired_change(runs: list[dict[str, Any]], key: str, ref: str, test_set: str, metric: str) -> list[float]:
+    """``100 (x_key - x_ref) / x_ref`` % for every seed both variants have a done run of."""
+    done = [r for r in runs if r.get("status") == "done" and isinstance(r.get(test_set), dict)]
+    base = {r["seed"]: r[test_set] for r in done if r["variant"] == ref}
+    return [100.0 * (r[test_set][metric] - base[r["seed"]][metric]) / base[r["seed"]][metric] for r in done
+            if r["variant"] == key and r[test_set].get(metric) is not None and r["seed"] in base
+            and base[r["seed"]].get(metric)]
+
+
+def summarize(runs: list[dict[str, Any]], variant_keys: list[str], baseline: str | dict[str, str], test_set: str,
               metrics: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     """Per variant: ``abs`` (mean/std/n of each metric over seeds) and ``rel`` (paired % change to
-    ``baseline``). ``runs`` rows: ``variant``, ``seed``, ``status`` and ``test_set`` metric dicts."""
+    ``baseline``, or to ``baseline[key]`` when it maps variant keys to the key they compare to;
+    none for a variant compared to nothing). ``runs`` rows: ``variant``, ``seed``, ``status`` and
+    ``test_set`` metric dicts."""
     done = [r for r in runs if r.get("status") == "done" and isinstance(r.get(test_set), dict)]
-    base = {r["seed"]: r[test_set] for r in done if r["variant"] == baseline}
     out: dict[str, dict[str, Any]] = {}
     for key in variant_keys:
         rows = [r for r in done if r["variant"] == key]
         if not rows:
             continue
+        ref = baseline.get(key) if isinstance(baseline, dict) else baseline
         entry: dict[str, Any] = {"n": len(rows), "seeds": sorted(r["seed"] for r in rows), "abs": {}, "rel": {}}
         for m in metrics:
             vals = [r[test_set][m] for r in rows if r[test_set].get(m) is not None]
             if vals:
                 entry["abs"][m] = _mean_std(vals)
-            rel = [100.0 * (r[test_set][m] - base[r["seed"]][m]) / base[r["seed"]][m] for r in rows
-                   if r[test_set].get(m) is not None and r["seed"] in base and base[r["seed"]].get(m)]
-            if rel and key != baseline:
+            rel = paired_change(done, key, ref, test_set, m) if ref not in (None, key) else []
+            if rel:
                 entry["rel"][m] = _mean_std(rel)
         out[key] = entry
     return out
@@ -89,25 +102,43 @@ def format_table(results: dict[str, Any], test_set: str = "test") -> str:
     metrics = tuple(results["config"]["study"]["metrics"])
     summary = results["summary"].get(test_set, {})
     baseline = results["baseline"]
+    labels = {v["key"]: v["label"] for v in results["variants"]}
     head = ["Arm", "Training data"] + [SHORT_LABELS[m] for m in metrics]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    other_refs = []  # noaug arms other rows compare to, besides the baseline: their absolute errors below
     for v in results["variants"]:
         s = summary.get(v["key"])
         if s is None:
             continue
         data = v.get("train_minutes")
-        data_text = f"{v['factor'] + 1}x" + (f" ({data:.1f} min)" if data else "")
+        if v["kind"] == "reference":
+            data_text = "corpus" + (f" ({_minutes(data)} min)" if data else "")
+        else:
+            data_text = f"{v['factor'] + 1}x" + (f" ({data:.1f} min)" if data else "")
         if v["key"] == baseline:
             cells = [_fmt(s["abs"].get(m), 2) for m in metrics]
         else:
             cells = [_fmt(s["rel"].get(m), 1, " %", signed=True) for m in metrics]
         name = _arm_name(v)
+        ref = v.get("compare_to", baseline)
+        if ref not in (None, baseline):
+            name += f" (vs {labels.get(ref, ref)})"
+            other_refs += [ref] * (ref not in other_refs)
         lines.append("| " + " | ".join([name, data_text] + cells) + " |")
     n = max((s["n"] for s in summary.values()), default=0)
     lines.append("")
     lines.append(f"{baseline_label(results)}: absolute errors; other rows: change relative to it with the same "
-                 f"seed (negative = better). Mean ± sample std over {n} seed{'s' if n != 1 else ''}.")
+                 f"seed (negative = better)" + (", or to the arm named after \"vs\"" if other_refs else "")
+                 + f". Mean ± sample std over {n} seed{'s' if n != 1 else ''}.")
+    for ref in other_refs:
+        if ref in summary:
+            lines.append(f"Absolute errors of {labels.get(ref, ref)}: " + ", ".join(
+                f"{SHORT_LABELS[m]} {_fmt(summary[ref]['abs'].get(m), 2)}" for m in metrics) + ".")
     return "\n".join(lines)
+
+
+def _minutes(value: float) -> str:
+    return f"{value:.0f}" if value >= 10 else f"{value:.1f}"
 
 
 def baseline_label(results: dict[str, Any]) -> str:
@@ -184,16 +215,28 @@ def format_markdown(results: dict[str, Any]) -> str:
     out.append("- Sizes: " + "; ".join(f"{s} {v['clips']} clips / {v['minutes']:.1f} min" for s, v in sp.items()))
     out.append(f"- Test IMU: synthesised with the `{cfg['data']['test_imu_noise']}` noise model, one fixed draw "
                f"(seed {cfg['data']['test_noise_seed']}) for every run")
+    own_noise = [f"{a['name']} `{a['imu_noise']}`" for a in cfg["arms"] if a.get("imu_noise") not in (None, tp["imu_noise"])]
     out.append(f"- TransPose: {tp['variant']}, {tp['epochs']} epochs ({cfg['budget']} budget), batch {tp['batch_size']}, "
-               f"window {tp['window']}, training IMU noise `{tp['imu_noise']}`, best epoch by validation angular error; "
-               f"seeds {cfg['study']['seeds']}")
+               f"window {tp['window']}, training IMU noise `{tp['imu_noise']}`"
+               + (f" (except {', '.join(own_noise)})" if own_noise else "")
+               + f", best epoch by validation angular error; seeds {cfg['study']['seeds']}")
     out.append(f"- Augmentation: VAE {cfg['vae']['epochs']} epochs on the basic set; generation "
                f"{cfg['generation']['candidates']} candidates, latent scale {cfg['generation']['latent_scale']}; "
                + ("one augmentation per seed" if cfg["per_seed_augmentation"] else "one augmentation shared by all seeds"))
+    prior = results.get("prior")
+    if prior:
+        origin = {"file": "the file's recommended value, chosen on validation data when it was shipped",
+                  "config": "[prior] latent_scale", "generation": "[generation] latent_scale"}[prior["latent_scale_from"]]
+        out.append(f"- Prior (arms with `vae = \"prior\"`: no VAE trained): `{prior['file']}` ({prior['name']}, "
+                   f"sha256 {prior['sha256'][:12]}, {prior['fps']:g} Hz, {prior['decoder']} decoder), latent scale "
+                   f"{prior['latent_scale']:g} ({origin})" + (f"; trained on {prior['data']}" if prior.get("data") else ""))
     for ts in TEST_SETS:
         if results["summary"].get(ts):
             out += ["", f"## {TEST_SET_LABELS[ts]}", "", format_table(results, ts), "",
                     f"![error vs augmentation factor](error_vs_factor_{ts}.png)"]
+    ref_line = format_reference_status(results)
+    if ref_line:
+        out += ["", ref_line]
     src = format_sources(results)
     if src:
         out += ["", "## Augmented copies (fidelity: e_*, diversity: d_*)", "", src]
@@ -230,9 +273,9 @@ def plot_factors(results: dict[str, Any], test_set: str, path: str | Path) -> No
             pts = [(f, s) for f, s in pts if s is not None]
             if not pts:
                 continue
-            if vs[0]["kind"] in ("noaug", "jitter"):
+            if vs[0]["kind"] in ("noaug", "jitter", "reference"):
                 mean, std = pts[0][1]["mean"], pts[0][1]["std"]
-                ax.axhline(mean, color=color, ls="-" if vs[0]["kind"] == "noaug" else "--", label=arm)
+                ax.axhline(mean, color=color, ls={"noaug": "-", "jitter": "--"}.get(vs[0]["kind"], ":"), label=arm)
                 ax.axhspan(mean - std, mean + std, color=color, alpha=0.12)
             else:  # dodged sideways so arms at the same factor stay apart
                 f = [p[0] + 0.07 * (i - len(arms) / 2) for p in pts]
@@ -325,10 +368,14 @@ def estimate_study(plan: list[dict[str, Any]], rates: dict[str, float], kind: st
              "physics": ("physics", "frame")}
     per_unit, total = [], 0.0
     for row in plan:
-        name, unit = names[row["unit"]]
-        rate = rates.get(f"{name}_{kind}_s_per_{unit}")
-        seconds = None if rate is None else row["work"] * rate + (
-            rates.get("transpose_eval_s_per_run", 0.0) if row["unit"] == "run" else 0.0)
+        if row["unit"] == "eval":  # a model trained elsewhere scored on a test set (work: 1 per model)
+            rate = rates.get("transpose_eval_s_per_run")
+            seconds = None if rate is None else row["work"] * rate
+        else:
+            name, unit = names[row["unit"]]
+            rate = rates.get(f"{name}_{kind}_s_per_{unit}")
+            seconds = None if rate is None else row["work"] * rate + (
+                rates.get("transpose_eval_s_per_run", 0.0) if row["unit"] == "run" else 0.0)
         per_unit.append({**row, "seconds": seconds})
         share = 1.0 / jobs if kind == "wall" and row["unit"] == "run" else 1.0
         total += (seconds or 0.0) * share
@@ -346,9 +393,12 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
     units = runner.state.units
     variants, runs = [], []
     for v in runner.variants:
+        ref = config.compare_to(v.arm)
         row = {"key": v.key, "label": v.label, "arm": v.arm.name, "kind": v.arm.kind, "factor": v.factor,
                "sigma": v.arm.sigma, "decoder": v.arm.decoder if v.source else None,
-               "physics": v.arm.physics if v.source else None, "note": v.arm.note}
+               "physics": v.arm.physics if v.source else None, "vae": v.arm.vae if v.source else None,
+               "imu_noise": config.imu_noise(v.arm), "compare_to": None if ref is None else ref.slug,
+               "note": v.arm.note}
         for seed in config.study.seeds:
             rec = units.get(f"run/{v.key}/s{seed}")
             if rec is None:
@@ -364,9 +414,15 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                                                     "trainset", "train_wall_s", "train_cpu_s", "eval_s")},
                          "spent": rec.get("spent")})
         variants.append(row)
+    baseline = runner.variants[0].key
+    reference = _reference_rows(config, units, baseline)
+    if reference["rows"]:
+        variants.append(reference["variant"])
+        runs += reference["rows"]
     keys = [v["key"] for v in variants]
-    baseline = next(v.key for v in runner.variants if v.arm.kind == "noaug")
-    summary = {ts: summarize(runs, keys, baseline, ts, tuple(config.study.metrics)) for ts in TEST_SETS}
+    compare = {v["key"]: v["compare_to"] for v in variants}
+    summary = {ts: summarize(runs, keys, compare, ts, tuple(config.study.metrics)) for ts in TEST_SETS}
+    prior = (units.get("prior") or {}).get("result") if (units.get("prior") or {}).get("status") == "done" else None
     sources = []
     for key, rec in sorted(units.items()):
         kind = key.split("/", 1)[0]
@@ -379,9 +435,15 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
             metrics["imu_acc_err_rel"] = imu.get("acc_err_rel")
             metrics["imu_ori_err_deg"] = float(np.mean(imu["ori_err_deg"])) if imu.get("ori_err_deg") else None
             metrics["imu"] = imu or None
-            decoder = key.split("/")[1]
-            sources.append({"key": key, "label": f"{decoder} decoder, {'after physics' if kind == 'physics' else 'kinematic'}"
-                            + (f" ({key.split('/')[2]})" if key.count("/") > 1 else ""),
+            vae, decoder = parse_source_tag(key.split("/")[1])
+            label = f"{decoder} decoder, {'after physics' if kind == 'physics' else 'kinematic'}" + (
+                f" ({key.split('/')[2]})" if key.count("/") > 1 else "")
+            if vae == "prior":
+                label = f"prior {prior['name'] if prior else ''} (latent scale " \
+                        f"{prior['latent_scale'] if prior else '?'}), {label}"
+            elif prior is not None or any(a.vae == "prior" for a in config.arms if a.kind == "poseaug"):
+                label = f"self-trained VAE (latent scale {config.generation.latent_scale}), {label}"
+            sources.append({"key": key, "label": label, "vae": vae, "decoder": decoder,
                             "copies": r.get("copies") or r.get("sequences"), "metrics": metrics,
                             "fallback_frames": r.get("fallback_frames") if kind == "physics" else None})
     data_rec = units.get("data", {})
@@ -398,7 +460,35 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                    for k, r in units.items() if not k.startswith(("run/", "dip/"))},
         "failures": failures or [], "costs": costs, "dip": None if runner.dip is None else str(runner.dip),
         "missing": missing_runs(runner), "resume_command": command or default_command(runner),
+        "prior": prior, "reference": reference["status"],
     }
+
+
+REFERENCE_KEY = "_reference"  # the reference row's variant key ("_" is never in an arm's slug)
+
+
+def _reference_rows(config, units: dict[str, dict[str, Any]], baseline: str) -> dict[str, Any]:
+    """The suite's reference row of this study (its ``reference/s<seed>`` units): the variant,
+    its runs, and a status for the report (None outside a suite)."""
+    ref = config.reference
+    if ref is None:
+        return {"variant": None, "rows": [], "status": None}
+    rows, variant = [], None
+    for seed in ref.seeds:
+        rec = units.get(f"reference/s{seed}") or {}
+        if rec.get("status") != "done":
+            continue
+        res = rec["result"]
+        minutes = res.get("train_minutes")
+        label = f"Reference: NoAug on the {ref.name} corpus" + (f" ({_minutes(minutes)} min)" if minutes else "")
+        variant = {"key": REFERENCE_KEY, "label": label, "arm": label, "kind": "reference",
+                   "factor": 0, "sigma": 0.0, "decoder": None, "physics": None, "vae": None, "imu_noise": None,
+                   "compare_to": baseline, "train_minutes": minutes, "note": f"{res.get('epochs')} epochs on the corpus"}
+        rows.append({"variant": REFERENCE_KEY, "seed": seed, "status": "done", "error": None, "test": res.get("test"),
+                     "dip": None, "epochs": res.get("epochs"), "spent": rec.get("spent")})
+    status = {"name": ref.name, "corpus": ref.corpus, "epochs": ref.epochs, "seeds": list(ref.seeds),
+              "evaluated_seeds": [r["seed"] for r in rows]}
+    return {"variant": variant, "rows": rows, "status": status}
 
 
 def missing_runs(runner: "StudyRunner") -> list[dict[str, Any]]:
@@ -420,11 +510,22 @@ def default_command(runner: "StudyRunner") -> str:
 
     cfg = runner.config
     flags = {"full": "", "quick": " --quick"}.get(cfg.profile, f" --profile {shlex.quote(cfg.profile)}")
-    return f"poseaug experiment run {shlex.quote(cfg.source)} -o {shlex.quote(str(runner.root))}{flags}"
+    root = runner.root.parent if cfg.basic_set else runner.root  # a basic set's study is DIR/<slug> of its suite
+    return f"poseaug experiment run {shlex.quote(cfg.source)} -o {shlex.quote(str(root))}{flags}"
 
 
 def _arm_name(v: dict[str, Any]) -> str:
     return v["label"] + (f" (σ = {v['sigma']:g})" if v["kind"] == "jitter" else "")
+
+
+def format_reference_status(results: dict[str, Any]) -> str:
+    """A line on the suite's reference when this study's table has no reference row ("" otherwise)."""
+    status = results.get("reference")
+    if not status or status["evaluated_seeds"]:
+        return ""
+    return (f"The reference row (NoAug trained on the {status['name']} corpus, {status['epochs']} epochs) is not here: "
+            "it has not been trained. Add it with `--corpus-source CORPUS_DATA_DIR` (the corpus's motion folder, e.g. "
+            "Bandai-Namco-Research-Motiondataset-2/data) on the same command; what is done is kept.")
 
 
 def format_missing(results: dict[str, Any]) -> str:

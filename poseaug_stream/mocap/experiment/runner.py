@@ -5,12 +5,17 @@ and upstream unit it depends on):
 
 1. ``data`` - the basic/val/test dataset (:mod:`.data`);
 2. ``vae/<decoder>`` - stage 1 training on the basic train split (val split for validation);
-3. ``augment/<decoder>[/s<seed>]`` - the kinematic copies, as many as the largest factor;
-4. ``physics/<decoder>[/s<seed>]`` - stage 2 on those copies (when an arm uses physics);
+   ``prior`` instead for the arms with ``vae = "prior"``: the ``[prior]`` file read and checked
+   (frame rate, decoder), its sha256 recorded; nothing trained;
+3. ``augment/<tag>[/s<seed>]`` - the kinematic copies, as many as the largest factor (``<tag>``:
+   the decoder for the self-trained VAE, ``prior-<decoder>`` for the prior);
+4. ``physics/<tag>[/s<seed>]`` - stage 2 on those copies (when an arm uses physics);
    ``imu/augment/...`` and ``imu/physics/...``: the copies' virtual IMU against their sources';
 5. ``run/<variant>/s<seed>`` - TransPose training on the variant's training set, then the
    evaluation on the fixed test set (IMU with the test-side noise model, a fixed draw);
-6. ``dip/<variant>/s<seed>`` - the same model on the DIP-IMU test split (with ``dip``).
+6. ``dip/<variant>/s<seed>`` - the same model on the DIP-IMU test split (with ``dip``);
+7. ``reference/s<seed>`` - in a suite, the suite's reference model on this study's test set
+   (:mod:`.reference`).
 
 A unit whose record is ``done`` with the same fingerprint is skipped; one that was interrupted
 or failed continues from what it left on disk (every stage below is resumable: VAE and TransPose
@@ -51,6 +56,7 @@ from poseaug_stream.mocap.experiment.arms import (
     Source, StudyError, TrainSet, Variant, build_trainset, copy_path, decoder_times, measure_copies, mocap_config,
     physics_decoders, plan_variants,
 )
+from poseaug_stream.mocap.experiment.prior import check_prior, describe_prior, file_sha256
 from poseaug_stream.mocap.experiment.config import ExperimentConfig
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils import signals, worker_pool
@@ -239,8 +245,12 @@ class StudyRunner:
     """Runs (or resumes) a study into ``results_dir``; see the module docstring."""
 
     def __init__(self, config: ExperimentConfig, results_dir: str | Path, dip: str | Path | None = None,
-                 progress: bool = True, command: str | None = None):
+                 progress: bool = True, command: str | None = None, data_version: str | None = None):
+        """``data_version``: a fingerprint of the data's content, when its settings do not
+        determine it (the reference's corpus: the same folder, other clips); with it a change
+        of content starts every unit again."""
         self.config = config
+        self.data_version = data_version
         self.root = Path(results_dir)
         self.cache = self.root / "cache"
         self.dip = None if dip is None else Path(dip)
@@ -257,6 +267,7 @@ class StudyRunner:
         self._index = None
         self._sources: dict[tuple[Source, int | None], tuple[Path, str]] = {}
         self._vae_fp: dict[str, str] = {}
+        self._prior: dict[str, Any] | None = None
         self._trainsets: dict[str, tuple[TrainSet, str]] = {}
 
     # -- unit bookkeeping ---------------------------------------------------------------------
@@ -287,6 +298,12 @@ class StudyRunner:
         self.state.update(key, status="done", result=result, spent=total, finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
         log.info("%s done in %.0f s (cpu %.0f s)", label or key, spent["wall_s"], spent["cpu_s"] + spent["child_cpu_s"])
 
+    def unit(self, key: str, fp: str, work: Callable[[bool], dict[str, Any]], outputs: list[Path],
+             label: str | None = None) -> dict[str, Any]:
+        """Run ``work(resuming)`` as unit ``key`` of this study's state unless it is done with
+        fingerprint ``fp`` (then its recorded result); ``outputs`` are removed when ``fp`` changed."""
+        return self._unit(key, fp, work, outputs, label)
+
     def _unit(self, key: str, fp: str, work: Callable[[bool], dict[str, Any]], outputs: list[Path],
               label: str | None = None) -> dict[str, Any]:
         """Run ``work(resuming)`` unless ``key`` is done with fingerprint ``fp``; returns its result."""
@@ -316,7 +333,8 @@ class StudyRunner:
 
         if self._index is None:
             settings = self.config.data
-            self._data_fp = fingerprint("data", asdict(settings))
+            self._data_fp = fingerprint("data", asdict(settings)) if self.data_version is None else \
+                fingerprint("data", asdict(settings), self.data_version)
             out = self.cache / "data"
             holder: dict[str, Any] = {}
 
@@ -332,6 +350,12 @@ class StudyRunner:
                 holder["index"] = load_dataset(summary["root"])
             self._index = holder["index"]
         return self._index
+
+    @property
+    def data_fingerprint(self) -> str:
+        """The fingerprint of the study's data (after :meth:`data`)."""
+        self.data()
+        return self._data_fp
 
     def _frames(self, files: list[Path]):
         from poseaug_stream.augment.representation import motion_to_frames
@@ -371,22 +395,46 @@ class StudyRunner:
         self._unit(f"vae/{decoder}", fp, work, [run_dir], f"VAE ({decoder} decoder)")
         return run_dir / VAE_FILE
 
+    def prior(self) -> dict[str, Any]:
+        """Unit ``prior``: the ``[prior]`` file read (frame rate, decoder, latent scale, sha256) and
+        checked against the basic set and the prior arms (InputError naming the file otherwise)."""
+        settings = self.config.prior
+        if settings is None:
+            raise StudyError("no [prior] in the config")
+        if self._prior is None:
+            index = self.data()
+            sha = file_sha256(settings.file)
+            fp = fingerprint("prior", sha, asdict(settings), self.config.generation.latent_scale)
+            info = self._unit("prior", fp, lambda _r: describe_prior(settings, sha, self.config.generation.latent_scale),
+                              [], f"prior {Path(settings.file).name}")
+            arms = {a.name: a.decoder for a in self.config.arms if a.kind == "poseaug" and a.vae == "prior"}
+            check_prior(info, settings.file, {e.id: float(e.fps or 60.0) for e in index.ok if e.split == "train"}, arms)
+            self._prior = {**info, "fingerprint": fingerprint("prior", sha, info["decoder"])}
+        return self._prior
+
     def source(self, source: Source, seed: int | None) -> tuple[Path, str]:
         """The folder of ``source``'s copies (for ``seed`` when augmentation is per seed) and its
         fingerprint."""
         key = (source, seed)
         if key in self._sources:
             return self._sources[key]
-        times = decoder_times(self.config)[source.decoder]
-        tag = source.decoder + ("" if seed is None else f"_s{seed}")
+        times = decoder_times(self.config)[source.tag]
+        tag = source.tag + ("" if seed is None else f"_s{seed}")
         base = self.cache / "augment" / tag
         kin_dir = base / "kinematic"
         clips = self.data().files("train")
-        vae_path = self.vae(source.decoder)
         gen = replace(self.config.generation, times=times,
                       seed=self.config.generation.seed + (0 if seed is None else seed))
-        kin_fp = fingerprint("augment", self._vae_fp[source.decoder], asdict(gen))
+        if source.vae == "prior":  # the pretrained file: nothing trained, its copies depend on it and the clips
+            prior = self.prior()
+            vae_path = Path(prior["file"])
+            gen = replace(gen, latent_scale=prior["latent_scale"])
+            kin_fp = fingerprint("augment", prior["fingerprint"], self._data_fp, asdict(gen))
+        else:
+            vae_path = self.vae(source.decoder)
+            kin_fp = fingerprint("augment", self._vae_fp[source.decoder], asdict(gen))
         suffix = "" if seed is None else f"/s{seed}"
+        what = f"{source.decoder} decoder" + ("" if source.vae == "self" else " of the prior")
 
         def generate(_resuming: bool) -> dict[str, Any]:
             from poseaug_stream.augment.files import SourceClip, augment_clips
@@ -399,9 +447,9 @@ class StudyRunner:
             out.update(times=times, copies=len(clips) * times)
             return out
 
-        self._unit(f"augment/{source.decoder}{suffix}", kin_fp, generate, [kin_dir],
-                   f"augmentation ({source.decoder} decoder, {times}x)")
-        self._imu_fidelity(f"augment/{source.decoder}{suffix}", kin_fp, clips, kin_dir, times)
+        self._unit(f"augment/{source.tag}{suffix}", kin_fp, generate, [kin_dir],
+                   f"augmentation ({what}, {times}x)")
+        self._imu_fidelity(f"augment/{source.tag}{suffix}", kin_fp, clips, kin_dir, times)
         result = (kin_dir, kin_fp)
         if source.physics:
             phys_dir = base / "physics"
@@ -423,9 +471,9 @@ class StudyRunner:
                 out.update(measure_copies(clips, phys_dir, times))
                 return out
 
-            self._unit(f"physics/{source.decoder}{suffix}", phys_fp, optimise, [phys_dir],
-                       f"physics ({source.decoder} decoder, {times}x)")
-            self._imu_fidelity(f"physics/{source.decoder}{suffix}", phys_fp, clips, phys_dir, times)
+            self._unit(f"physics/{source.tag}{suffix}", phys_fp, optimise, [phys_dir],
+                       f"physics ({what}, {times}x)")
+            self._imu_fidelity(f"physics/{source.tag}{suffix}", phys_fp, clips, phys_dir, times)
             result = (phys_dir, phys_fp)
         self._sources[key] = result
         return result
@@ -533,6 +581,8 @@ class StudyRunner:
     def _run_units(self, failures: list[dict[str, str]]) -> None:
         """Data, then every run seed by seed (the stages each needs on first use)."""
         self.data()
+        if self.config.prior is not None and any(t.startswith("prior-") for t in decoder_times(self.config)):
+            self.prior()  # a prior that does not fit fails now, not after hours of runs
         if self.config.study.jobs > 1:
             self._run_units_parallel(failures, self.config.study.jobs)
             return
@@ -615,22 +665,26 @@ def run_study(config: ExperimentConfig, results_dir: str | Path, dip: str | Path
     return StudyRunner(config, results_dir, dip, progress, command).run_all()
 
 
-def plan_study(config: ExperimentConfig, results_dir: str | Path, progress: bool = False) -> list[dict[str, Any]]:
+def plan_study(config: ExperimentConfig, results_dir: str | Path, progress: bool = False,
+               data_version: str | None = None) -> list[dict[str, Any]]:
     """Every unit the study will run with its amount of work (frame-epochs for training, output
     frames for generation and physics), for :func:`~.report.estimate_study`. Prepares the data
-    (into ``results_dir``'s cache) to know its sizes; trains nothing."""
+    (into ``results_dir``'s cache) to know its sizes and checks the prior; trains nothing."""
     from poseaug_stream.mocap.experiment.arms import run_epochs
 
-    runner = StudyRunner(config, results_dir, progress=progress)
+    runner = StudyRunner(config, results_dir, progress=progress, data_version=data_version)
     index = runner.data()
+    if any(t.startswith("prior-") for t in decoder_times(config)):
+        runner.prior()
     basic = int(sum(e.frames or 0 for e in index.ok if e.split == "train"))
     val = int(sum(e.frames or 0 for e in index.ok if e.split == "val"))
     rows: list[dict[str, Any]] = []
     times = decoder_times(config)
     groups = config.study.seeds if config.per_seed_augmentation else (None,)
     for decoder in sorted(times):
-        rows.append({"unit": "vae", "key": f"vae/{decoder}", "work": basic * config.vae.epochs,
-                     "val_frames": val})
+        if not decoder.startswith("prior-"):  # a prior is not trained
+            rows.append({"unit": "vae", "key": f"vae/{decoder}", "work": basic * config.vae.epochs,
+                         "val_frames": val})
         for g in groups:
             sfx = "" if g is None else f"/s{g}"
             rows.append({"unit": "augment", "key": f"augment/{decoder}{sfx}", "work": basic * times[decoder]})
