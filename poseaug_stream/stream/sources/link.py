@@ -6,7 +6,8 @@ closed, an I/O error) it is closed, counted and reopened with exponential backof
 never sees an exception. Each connection gets a fresh decoder (no half frame survives a replug),
 while the pipeline's sequence accounting, which spans connections, counts the frames the outage
 cost. On every (re)connection our protocol's device is sent ``cmd_get_info`` and ``cmd_start``
-(idempotent, resent after 200 ms without an ack).
+(idempotent, resent after 200 ms without an ack; a ``cmd_start`` never acknowledged before any
+sample arrived makes :meth:`Source.read` raise ``CommandTimeout``, see :mod:`.commands`).
 
 A link whose far end closed (a pty whose master went away gives EIO: the mock or virtual device
 finished its file) is reported as "device finished" at INFO level, not as a lost link: the source
@@ -129,7 +130,7 @@ class LinkSource(Source):
         self._lost_at: float | None = None
         self._next_retry = 0.0
         self._backoff = reconnect.initial_s
-        self.commands = CommandChannel(self._write_or_lose)
+        self.commands = CommandChannel(self._write_or_lose, name=self._info.name)
         self.device_info: DeviceInfo | None = None
         self._malformed_logged: set[str] = set()
 
@@ -234,7 +235,7 @@ class LinkSource(Source):
             self._lost_at = None
         if self.start_streaming:
             self.commands.send(MsgType.CMD_GET_INFO)
-            self.commands.send(MsgType.CMD_START)
+            self.commands.send(MsgType.CMD_START, required=True)  # never acked, no sample: CommandTimeout
 
     def _link_open_impl(self) -> None:
         self._decoder = make_decoder(self.protocol, self.site_id)
