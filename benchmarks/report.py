@@ -97,6 +97,34 @@ def _stream(r: dict) -> list[Row]:
     return rows
 
 
+def _qemu_device(r: dict) -> list[Row]:
+    i, s, q = r["image"], r["stream"], r["qemu"]
+    acc = s.get("accounting") or {}
+    rs = r.get("resend") or {}
+    rows = [
+        (f"firmware image, {q['cpu']} ({q['machine']}), -Os, no heap, no floating point",
+         f"flash {i['flash_bytes']:,} B, RAM {i['data_bytes'] + i['bss_bytes']:,} B (bss incl. 4 KB stack)",
+         f"motion table {i['motion_table_bytes']:,} B; code {i['code_bytes']:,} B = protocol library "
+         f"{i['protocol_library_bytes']:,} B + application {i['application_bytes']:,} B"),
+        (f"emulated UART to pose out ({s['estimator']}, {s['rate_hz']:.0f} Hz, {s['seconds']:g} s)",
+         f"p50 {s['latency_p50_ms']:.2f} ms, p99 {s['latency_p99_ms']:.2f} ms, max {s['latency_max_ms']:.2f} ms",
+         f"{s['frames']} frames, {s['dropped']} dropped, {s['crc_errors']} CRC errors; load {s['load_average_1m_before']:.1f} "
+         f"before"),
+        ("firmware's IMU-frames-sent counter vs frames the host decoded",
+         f"{acc.get('firmware_imu_sent')} = {acc.get('host_imu_received')}" if acc else "n/a",
+         f"at its status frame seq {acc.get('status_seq')}; exact: {acc.get('exact')}"),
+        ("emulated board's clock and delivery", f"{s['device_clock_per_host_s']:.5f} device s per host s",
+         f"arrival jitter p50 {s['delivery_jitter_p50_ms']:.2f} ms, p99 {s['delivery_jitter_p99_ms']:.2f} ms"),
+        ("QEMU host CPU (one core = 100 %)", f"{s['qemu_cpu_share_streaming'] * 100:.1f} % streaming",
+         f"{s['qemu_cpu_share_idle'] * 100:.1f} % idle (1 kHz SysTick wake-ups)"),
+    ]
+    if rs:
+        rows.append((f"start with the first {rs['commands_lost']} commands lost on the way in",
+                     f"first sample after {rs['first_sample_after_s']} s",
+                     f"{rs['command_resends']} resends, {rs['command_timeouts']} timeouts (resend after 200 ms)"))
+    return rows
+
+
 def _study(r: dict) -> list[Row]:
     """An augmentation study (``poseaug experiment run``): test errors per variant, NoAug absolute,
     the others relative to it with the same seed (mean +- std over seeds)."""
@@ -184,6 +212,8 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
                          "python benchmarks/model_cards.py"),
     "motion_prior.json": ("Shipped motion prior: fidelity/diversity on data it never saw (model card)", _motion_prior,
                           "python benchmarks/prior_card.py"),
+    "qemu_device.json": ("Device library on an emulated Cortex-M3 (QEMU mps2-an385, pty UART, shipped ONNX model)",
+                         _qemu_device, "python benchmarks/bench_qemu_device.py"),
 }
 
 

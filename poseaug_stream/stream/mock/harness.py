@@ -55,7 +55,8 @@ def _device_command(session_file: Path, link: str, stats: Path, speed: float, wr
            "--speed", f"{speed:g}", "--loops", str(loops), "--stats-json", str(stats), "--writer", writer]
     if faults is not None:
         cmd += ["--drop", str(faults.drop), "--corrupt", str(faults.corrupt), "--jitter-ms", str(faults.jitter_ms),
-                "--disconnect-for", str(faults.disconnect_for_s), "--seed", str(faults.seed)]
+                "--disconnect-for", str(faults.disconnect_for_s), "--drop-commands", str(faults.drop_commands),
+                "--seed", str(faults.seed)]
         for t in faults.disconnect_at_s:
             cmd += ["--disconnect-at", str(t)]
     return cmd

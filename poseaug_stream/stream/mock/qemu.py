@@ -14,7 +14,7 @@ Time: the firmware's clock is a free-running hardware timer, which QEMU drives f
 clock, so the stream is paced in real time as hardware's is (measured: device/host clock ratio
 1.0001). ``icount_shift`` (QEMU ``-icount shift=N``) ties emulated time to the instruction
 count instead: deterministic instruction for instruction, but the emulated clock then falls
-behind real time (by 12 % at shift 5 on this machine: virtual time advances by the instruction
+behind real time (by 8-12 % at shift 5 on this machine: virtual time advances by the instruction
 count while the core runs, by real time only while it sleeps), so it is off by default. Frame
 timestamps are exact either way: sample ``k`` after a start is stamped ``t0 + floor(k * 1e6 / rate)``.
 """

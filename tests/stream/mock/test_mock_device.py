@@ -195,3 +195,21 @@ def test_module_entry_point_refuses_option_prefixes(capsys):
     with pytest.raises(SystemExit) as exc:
         mock_main(["--replay", "x.npz", "--link", "/tmp/x", "--loop", "2"])  # --loops, abbreviated
     assert exc.value.code == 2 and "unrecognized arguments: --loop" in capsys.readouterr().err
+
+
+def test_session_harness_passes_every_fault_to_the_device_process(tmp_path):
+    import argparse
+
+    from poseaug_stream.stream.mock.cli import add_arguments
+    from poseaug_stream.stream.mock.harness import _device_command
+
+    faults = FaultConfig(drop=0.01, corrupt=0.001, jitter_ms=2.0, disconnect_at_s=(3.0, 5.0), disconnect_for_s=0.5,
+                         drop_commands=3, seed=9)
+    cmd = _device_command(tmp_path / "s.npz", "/tmp/x", tmp_path / "d.json", 2.0, "python", faults, 1)
+    assert cmd[1:3] == ["-m", "poseaug_stream.stream.mock"]
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    a = p.parse_args(cmd[3:])
+    got = FaultConfig(drop=a.drop, corrupt=a.corrupt, jitter_ms=a.jitter_ms, disconnect_at_s=tuple(a.disconnect_at),
+                      disconnect_for_s=a.disconnect_for, drop_commands=a.drop_commands, seed=a.seed)
+    assert got == faults
