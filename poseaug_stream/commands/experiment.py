@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -19,7 +20,10 @@ def register(groups) -> None:
                      "each run's training log under runs/. Resumable: run the same command again after an "
                      "interruption; only what is missing or changed runs. Ctrl-C or SIGTERM stops it within "
                      "seconds (running runs keep their last epoch, finished ones are recorded; exit 130/143); "
-                     "a second Ctrl-C stops at once.")
+                     "a second Ctrl-C stops at once. A config with [[basic_sets]] (a suite, e.g. "
+                     "examples/experiment_bandai_prior.toml) runs one such study per basic set into RESULTS_DIR/<set>/, "
+                     "then its [reference] (with --corpus-source) into RESULTS_DIR/reference/, and combines them in "
+                     "RESULTS_DIR/results.md and results.json.")
     p.add_argument("config", type=Path, metavar="CONFIG", help="study config (TOML), e.g. examples/experiment_bandai.toml")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="RESULTS_DIR",
                    help="the study's folder: state.json, results, runs/, vae/, cache/ (the same folder resumes)")
@@ -28,6 +32,9 @@ def register(groups) -> None:
     p.add_argument("--profile", default=None, metavar="NAME", help="the config's [profiles.NAME] merged over it")
     p.add_argument("--dip", type=Path, default=None, metavar="DIP_DIR",
                    help="also evaluate every run on the DIP-IMU test split (subjects s_09, s_10)")
+    p.add_argument("--corpus-source", type=Path, default=None, metavar="CORPUS_DATA_DIR",
+                   help="a suite's [reference]: the corpus's motion folder (e.g. Bandai-Namco-Research-Motiondataset-2/"
+                   "data); without it the reference is skipped and the report says how to add it")
     p.add_argument("--seeds", type=int, nargs="+", default=None, help="override the config's seeds")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="TransPose runs trained at once, one process each (overrides [study] jobs; "
@@ -48,7 +55,9 @@ def register(groups) -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=None, help="override the config's seeds")
     p.add_argument("--jobs", type=int, default=None, metavar="N", help="runs at once for the wall estimate")
     p.add_argument("--rates-from", type=Path, default=None, metavar="DIR",
-                   help="a study's results folder whose measured costs (state.json) give the rates")
+                   help="a study's (or suite's) results folder whose measured costs (state.json) give the rates")
+    p.add_argument("--corpus-source", type=Path, default=None, metavar="CORPUS_DATA_DIR",
+                   help="a suite's [reference] corpus folder: built (as 'run' would) to size the reference")
     p.set_defaults(func=_plan)
 
     p = g.add_parser("report", help="rewrite results.json, results.md and the plots from a study's state",
@@ -67,17 +76,22 @@ def register(groups) -> None:
 
 
 def _config(args: argparse.Namespace):
+    """The study or suite (:class:`~poseaug_stream.mocap.experiment.suite.SuiteConfig`) of CONFIG, with
+    the command line's overrides."""
     from poseaug_stream.errors import InputError
-    from poseaug_stream.mocap.experiment.config import load_config, with_jobs, with_seeds
+    from poseaug_stream.mocap.experiment.config import with_jobs, with_seeds
+    from poseaug_stream.mocap.experiment.suite import SuiteConfig, load_any
 
-    config = load_config(args.config, quick=args.quick, profile=args.profile)
+    config = load_any(args.config, quick=args.quick, profile=args.profile)
     for flag, value, change in (("--seeds", args.seeds, lambda c, v: with_seeds(c, tuple(v))),
                                 ("--jobs", getattr(args, "jobs", None), with_jobs)):
         if value is not None:
             try:
-                config = change(config, value)
+                config = config.map(lambda c: change(c, value)) if isinstance(config, SuiteConfig) else change(config, value)
             except ValueError as exc:
                 raise InputError(None, flag, str(exc)) from None
+    if getattr(args, "corpus_source", None) is not None and not isinstance(config, SuiteConfig):
+        raise InputError(args.config, "--corpus-source", "only a suite ([[basic_sets]] and [reference]) trains a reference")
     return config
 
 
@@ -89,8 +103,12 @@ def _command() -> str:
 def _run(args: argparse.Namespace) -> int:
     from poseaug_stream.mocap.experiment.report import TABLE_FILE, format_table, missing_line
     from poseaug_stream.mocap.experiment.runner import run_study
+    from poseaug_stream.mocap.experiment.suite import SuiteConfig
 
-    results = run_study(_config(args), args.output, dip=args.dip, progress=not args.no_progress, command=_command())
+    config = _config(args)
+    if isinstance(config, SuiteConfig):
+        return _run_suite(args, config)
+    results = run_study(config, args.output, dip=args.dip, progress=not args.no_progress, command=_command())
     print(format_table(results, "test"))
     print(f"wrote {args.output / TABLE_FILE} and results.json; {len(results['failures'])} failed runs")
     if missing_line(results):
@@ -98,33 +116,109 @@ def _run(args: argparse.Namespace) -> int:
     return 1 if results["failures"] else 0
 
 
-def _plan(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.report import estimate_study, measured_rates
-    from poseaug_stream.mocap.experiment.runner import StudyState, plan_study
+def _run_suite(args: argparse.Namespace, suite) -> int:
+    from poseaug_stream.mocap.experiment.report import format_table
+    from poseaug_stream.mocap.experiment.suite_report import TABLE_FILE
+    from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner
 
-    config = _config(args)
-    rows = plan_study(config, args.output)
-    rates = {}
-    if args.rates_from is not None:
-        rates = measured_rates(StudyState(args.rates_from / "state.json").units)
+    runner = SuiteRunner(suite, args.output, corpus_source=args.corpus_source, dip=args.dip,
+                         progress=not args.no_progress, command=_command())
+    combined = runner.run_all()
+    failed = 0
+    for s in combined["sets"]:
+        results = json.loads((Path(s["dir"]) / "results.json").read_text(encoding="utf-8"))
+        print(f"## {s['name']}\n{format_table(results, 'test')}\n")
+        failed += len(s["failures"])
+    ref = combined["reference"]
+    print(f"reference: {ref['status']}" + (f" ({ref['reason']})" if ref.get("reason") else ""))
+    print(f"wrote {args.output / TABLE_FILE} and results.json (and each basic set's folder); {failed} failed runs")
+    missing = sum(len(s["missing"]) for s in combined["sets"])
+    if missing:
+        print(f"{missing} runs not finished: finish them with `{_command()}`")
+    return 1 if failed else 0
+
+
+def _rates(args: argparse.Namespace) -> dict:
+    from poseaug_stream.mocap.experiment.report import measured_rates
+    from poseaug_stream.mocap.experiment.suite_runner import suite_units
+
+    return {} if args.rates_from is None else measured_rates(suite_units(args.rates_from))
+
+
+def _print_plan(rows: list, rates: dict, jobs: int) -> tuple[float, float, list]:
+    """The plan's rows with their estimates; returns (CPU s, wall s, units without a rate)."""
+    from poseaug_stream.mocap.experiment.report import estimate_study
+
     cpu = estimate_study(rows, rates, "cpu")
-    wall = estimate_study(rows, rates, "wall", jobs=config.study.jobs)
+    wall = estimate_study(rows, rates, "wall", jobs=jobs)
     print(f"{'unit':<40} {'work':>14} {'cpu min':>9} {'wall min':>9}")
     for c, w in zip(cpu["units"], wall["units"]):
         fmt = lambda s: "-" if s is None else f"{s / 60:.1f}"  # noqa: E731
         print(f"{c['key']:<40} {c['work']:>14,} {fmt(c['seconds']):>9} {fmt(w['seconds']):>9}")
+    return cpu["total_s"], wall["total_s"], cpu["missing"]
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from poseaug_stream.mocap.experiment.runner import plan_study
+    from poseaug_stream.mocap.experiment.suite import SuiteConfig
+
+    config = _config(args)
+    rates = _rates(args)
+    if isinstance(config, SuiteConfig):
+        return _plan_suite(args, config, rates)
+    cpu, wall, missing = _print_plan(plan_study(config, args.output), rates, config.study.jobs)
     if rates:
-        print(f"total: {cpu['total_s'] / 3600:.2f} CPU hours, {wall['total_s'] / 3600:.2f} wall hours "
+        print(f"total: {cpu / 3600:.2f} CPU hours, {wall / 3600:.2f} wall hours "
               f"({config.study.jobs} runs at once) at the measured "
-              f"rates of {args.rates_from}" + (f" (no rate for {cpu['missing']})" if cpu["missing"] else ""))
+              f"rates of {args.rates_from}" + (f" (no rate for {missing})" if missing else ""))
+    return 0
+
+
+def _plan_suite(args: argparse.Namespace, suite, rates: dict) -> int:
+    from poseaug_stream.mocap.experiment.suite_runner import plan_suite
+
+    plan = plan_suite(suite, args.output, args.corpus_source)
+    jobs = suite.base.study.jobs
+    total_cpu = total_wall = 0.0
+    missing: set = set()
+    for s in plan["sets"]:
+        print(f"== basic set {s['name']!r} ({args.output / s['slug']})")
+        cpu, wall, miss = _print_plan(s["rows"], rates, jobs)
+        total_cpu, total_wall = total_cpu + cpu, total_wall + wall
+        missing.update(miss)
+        if rates:
+            print(f"subtotal: {cpu / 3600:.2f} CPU hours, {wall / 3600:.2f} wall hours\n")
+    ref = plan["reference"]
+    if ref["rows"]:
+        print("== reference")
+        cpu, wall, miss = _print_plan(ref["rows"], rates, min(jobs, len(suite.reference.seeds)))
+        total_cpu, total_wall = total_cpu + cpu, total_wall + wall
+        missing.update(miss)
+        if rates:
+            print(f"subtotal: {cpu / 3600:.2f} CPU hours, {wall / 3600:.2f} wall hours\n")
+    else:
+        print(f"== reference: not planned ({ref['reason']}; give --corpus-source to size it)")
+    if rates:
+        print(f"total: {total_cpu / 3600:.2f} CPU hours, {total_wall / 3600:.2f} wall hours "
+              f"({jobs} runs at once) at the measured rates of {args.rates_from}"
+              + (f" (no rate for {sorted(missing)})" if missing else ""))
     return 0
 
 
 def _report(args: argparse.Namespace) -> int:
     from poseaug_stream.mocap.experiment.report import TABLE_FILE, missing_line, write_report
     from poseaug_stream.mocap.experiment.runner import StudyRunner
+    from poseaug_stream.mocap.experiment.suite import SuiteConfig
+    from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner
 
-    runner = StudyRunner(_config(args), args.output, dip=args.dip, progress=False)
+    config = _config(args)
+    if isinstance(config, SuiteConfig):
+        combined = SuiteRunner(config, args.output, dip=args.dip, progress=False).report()
+        missing = sum(len(s["missing"]) for s in combined["sets"])
+        print(f"wrote {args.output / TABLE_FILE} and each basic set's; reference {combined['reference']['status']}"
+              + (f"; {missing} runs not finished" if missing else ""))
+        return 0
+    runner = StudyRunner(config, args.output, dip=args.dip, progress=False)
     results = write_report(runner)
     print(f"wrote {args.output / TABLE_FILE}" + (f"; {missing_line(results)}" if missing_line(results) else ""))
     return 0
