@@ -26,21 +26,15 @@ Relative paths are relative to the config file's folder. Every error names the f
 
 from __future__ import annotations
 
-import copy
 import math
 import re
-import sys
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.utils.input_files import read_input_text
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - py3.10
-    import tomli as tomllib
+from poseaug_stream.mocap.experiment.prior import PriorSettings
+from poseaug_stream.mocap.experiment.tables import build_dataclass, merge_tables, read_config_file, resolve_path
 
 ARM_KINDS = ("noaug", "jitter", "poseaug")
 VAE_CONDITIONS = ("self", "prior")  # the VAE trained on the basic set, or the [prior] file
@@ -298,31 +292,6 @@ def arm_problems(arms: tuple[ArmConfig, ...]) -> list[tuple[int | None, str]]:
 
 
 @dataclass(frozen=True)
-class PriorSettings:
-    """The pretrained VAE of the ``vae = "prior"`` arms (``[prior]``).
-
-    Attributes:
-        file: its ``vae.pt`` (safetensors, :func:`~poseaug_stream.augment.vae.load_vae`); a
-            relative path in the config is relative to the config file.
-        latent_scale: its sampling spread (None: the file's ``recommended_latent_scale``, chosen
-            on validation data when it was shipped, else ``[generation] latent_scale``).
-    """
-
-    file: str
-    latent_scale: float | None = None
-
-    def __post_init__(self) -> None:
-        from poseaug_stream.augment.vae import MAX_LATENT_SCALE
-
-        if not isinstance(self.file, str) or not self.file:
-            raise ValueError(f"file must be a path, got {self.file!r}")
-        v = self.latent_scale
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                              or not 0.0 < float(v) <= MAX_LATENT_SCALE):
-            raise ValueError(f"latent_scale must be a number in (0, {MAX_LATENT_SCALE:g}], got {v!r}")
-
-
-@dataclass(frozen=True)
 class ReferenceSettings:
     """``[reference]``: NoAug TransPose trained once on a whole corpus (the paper's "full AMASS"
     row), scored on every basic set's test set.
@@ -439,36 +408,6 @@ _SECTIONS = ("study", "data", "vae", "generation", "physics", "transpose", "arms
 SUITE_SECTIONS = ("basic_sets", "reference")  # read by :mod:`.suite`, not by a single study
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if key == "arms" or not isinstance(value, dict) or not isinstance(out.get(key), dict):
-            out[key] = copy.deepcopy(value)
-        else:
-            out[key] = {**out[key], **value}
-    return out
-
-
-def _build(cls, table: dict[str, Any], source: Path, section: str, skip: tuple[str, ...] = ()):
-    """``cls(**table)`` with every problem raised as an InputError naming ``section``."""
-    if not isinstance(table, dict):
-        raise InputError(source, section, f"must be a table, got {type(table).__name__}")
-    known = {f.name for f in fields(cls)} - set(skip)
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise InputError(source, f"{section}.{unknown[0]}", f"unknown setting (known: {', '.join(sorted(known))})")
-    kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items()}
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise InputError(source, section, str(exc)) from None
-
-
-def _resolve(base: Path, text: str) -> str:
-    p = Path(text).expanduser()
-    return str(p if p.is_absolute() else (base / p).resolve())
-
-
 def _apply_profile(raw: dict[str, Any], source: Path, profile: str) -> dict[str, Any]:
     """``raw`` without its profile tables, with ``profile``'s tables merged over it."""
     profiles = raw.get("profiles", {})
@@ -481,7 +420,7 @@ def _apply_profile(raw: dict[str, Any], source: Path, profile: str) -> dict[str,
         raise InputError(source, where, f"no such profile in the config (it has: {', '.join(known) or 'none'})")
     if not isinstance(table, dict):
         raise InputError(source, where, "must be a table")
-    merged = _merge({k: v for k, v in raw.items() if k not in ("quick", "profiles")}, table)
+    merged = merge_tables({k: v for k, v in raw.items() if k not in ("quick", "profiles")}, table)
     unknown = sorted(set(merged) - set(_SECTIONS))
     if unknown or "quick" in table or "profiles" in table:
         raise InputError(source, f"{where}.{(unknown or ['quick'])[0]}", "unknown table")
@@ -509,7 +448,7 @@ def resolve_data_paths(table: dict[str, Any], base: Path) -> dict[str, Any]:
     table = dict(table)
     for key in ("bandai_dir", "path"):
         if isinstance(table.get(key), str) and table[key]:
-            table[key] = _resolve(base, table[key])
+            table[key] = resolve_path(base, table[key])
     return table
 
 
@@ -523,7 +462,7 @@ def parse_arms(arms_raw: Any, source: Path) -> tuple[ArmConfig, ...]:
             raise InputError(source, f"arms[{i}]", "must be a table")
         if "name" not in table or "kind" not in table:
             raise InputError(source, _arm_where(i, table.get("name")), "name and kind are required")
-        arms.append(_build(ArmConfig, table, source, _arm_where(i, table.get("name"))))
+        arms.append(build_dataclass(ArmConfig, table, source, _arm_where(i, table.get("name"))))
     problems = arm_problems(tuple(arms))
     if problems:
         i, reason = problems[0]
@@ -540,10 +479,10 @@ def _parse_prior(table: Any, source: Path) -> PriorSettings:
         raise InputError(source, "prior", "must be a table")
     if not isinstance(table.get("file"), str) or not table["file"]:
         raise InputError(source, "prior.file", "required: the pretrained VAE's file (e.g. a shipped motion prior)")
-    path = Path(_resolve(source.parent, table["file"]))
+    path = Path(resolve_path(source.parent, table["file"]))
     if not path.is_file():
         raise InputError(source, "prior.file", f"no such file: {path}")
-    return _build(PriorSettings, {**table, "file": str(path)}, source, "prior")
+    return build_dataclass(PriorSettings, {**table, "file": str(path)}, source, "prior")
 
 
 def parse_study(raw: dict[str, Any], source: Path, profile: str = "full", *, data_where: str = "data",
@@ -557,18 +496,18 @@ def parse_study(raw: dict[str, Any], source: Path, profile: str = "full", *, dat
     from poseaug_stream.augment.train_vae import TrainConfig as VAETrainConfig
     from poseaug_stream.mocap.train import TrainConfig as MocapTrainConfig
 
-    study = _build(StudySettings, raw.get("study", {}), source, "study")
+    study = build_dataclass(StudySettings, raw.get("study", {}), source, "study")
     data_table = raw.get("data", {})
     if not isinstance(data_table, dict):
         raise InputError(source, data_where, "must be a table")
-    data = _build(DataSettings, resolve_data_paths(data_table, source.parent), source, data_where)
-    vae = _build(VAETrainConfig, raw.get("vae", {}), source, "vae")
+    data = build_dataclass(DataSettings, resolve_data_paths(data_table, source.parent), source, data_where)
+    vae = build_dataclass(VAETrainConfig, raw.get("vae", {}), source, "vae")
 
     gen_table = dict(raw.get("generation", {}))
     per_seed = gen_table.pop("per_seed", False)
     if not isinstance(per_seed, bool):
         raise InputError(source, "generation.per_seed", f"must be true or false, got {per_seed!r}")
-    generation = _build(GenerationConfig, gen_table, source, "generation", skip=("times",))
+    generation = build_dataclass(GenerationConfig, gen_table, source, "generation", skip=("times",))
 
     phys_table = raw.get("physics", {})
     if not isinstance(phys_table, dict):
@@ -582,7 +521,7 @@ def parse_study(raw: dict[str, Any], source: Path, profile: str = "full", *, dat
     budget = tp_table.pop("budget", "epochs")
     if budget not in BUDGETS:
         raise InputError(source, "transpose.budget", f"must be one of {BUDGETS}, got {budget!r}")
-    transpose = _build(MocapTrainConfig, tp_table, source, "transpose", skip=("seed", "jitter", "threads"))
+    transpose = build_dataclass(MocapTrainConfig, tp_table, source, "transpose", skip=("seed", "jitter", "threads"))
 
     arms = parse_arms(raw.get("arms", []), source) if arms is None else arms
     prior = None if "prior" not in raw else _parse_prior(raw["prior"], source)
@@ -614,17 +553,6 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
     return parse_study(raw, source, name)
 
 
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """The parsed TOML of a study config file (errors name the file)."""
-    path = Path(path)
-    try:
-        return tomllib.loads(read_input_text(path, what="config file"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, None, f"not valid TOML ({exc})") from None
-    except RecursionError:
-        raise InputError(path, None, "not valid TOML (nested too deeply)") from None
-
-
 def load_config(path: str | Path, quick: bool = False, profile: str | None = None) -> ExperimentConfig:
     """Read a study config file (TOML); ``quick`` applies its ``[quick]`` profile, ``profile`` a
     ``[profiles.NAME]`` one."""
@@ -642,5 +570,5 @@ def with_jobs(config: ExperimentConfig, jobs: int) -> ExperimentConfig:
 
 
 __all__ = ["ARM_KINDS", "VAE_CONDITIONS", "ArmConfig", "DataSettings", "ExperimentConfig", "PriorSettings",
-           "ReferenceSettings", "StudySettings", "arm_problems", "load_config", "parse_config", "slugify",
-           "with_jobs", "with_seeds"]
+           "ReferenceSettings", "StudySettings", "arm_problems", "load_config", "parse_config", "read_config_file",
+           "slugify", "with_jobs", "with_seeds"]

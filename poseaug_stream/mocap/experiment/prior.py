@@ -9,12 +9,39 @@ spread and the basic clips.
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
 
 FPS_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class PriorSettings:
+    """The pretrained VAE of the ``vae = "prior"`` arms (``[prior]``).
+
+    Attributes:
+        file: its ``vae.pt`` (safetensors, :func:`~poseaug_stream.augment.vae.load_vae`); a
+            relative path in the config is relative to the config file.
+        latent_scale: its sampling spread (None: the file's ``recommended_latent_scale``, chosen
+            on validation data when it was shipped, else ``[generation] latent_scale``).
+    """
+
+    file: str
+    latent_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        from poseaug_stream.augment.vae import MAX_LATENT_SCALE
+
+        if not isinstance(self.file, str) or not self.file:
+            raise ValueError(f"file must be a path, got {self.file!r}")
+        v = self.latent_scale
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not 0.0 < float(v) <= MAX_LATENT_SCALE):
+            raise ValueError(f"latent_scale must be a number in (0, {MAX_LATENT_SCALE:g}], got {v!r}")
+
 
 
 def file_sha256(path: str | Path) -> str:
@@ -29,8 +56,8 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def describe_prior(settings, sha256: str, generation_scale: float) -> dict[str, Any]:
-    """What the study needs to know of the prior file (:class:`~.config.PriorSettings` ``settings``):
+def describe_prior(settings: PriorSettings, sha256: str, generation_scale: float) -> dict[str, Any]:
+    """What the study needs to know of the prior file ``settings.file``:
     frame rate, decoder, the latent scale it samples with and where that came from ("config":
     ``[prior] latent_scale``; "file": the file's ``recommended_latent_scale``, chosen on
     validation data when it was shipped; "generation": ``[generation] latent_scale``)."""

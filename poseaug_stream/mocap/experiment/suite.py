@@ -22,9 +22,9 @@ from typing import Any
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.mocap.experiment.config import (
-    ExperimentConfig, ReferenceSettings, _build, _merge, _resolve, arm_problems, parse_arms, parse_study,
-    read_config_file, select_profile, slugify,
+    ExperimentConfig, ReferenceSettings, arm_problems, parse_arms, parse_study, select_profile, slugify,
 )
+from poseaug_stream.mocap.experiment.tables import build_dataclass, merge_tables, read_config_file, resolve_path
 
 REFERENCE_DIR = "reference"  # DIR/reference/: the reference study (never a basic set's slug)
 
@@ -68,10 +68,10 @@ def _parse_reference(table: Any, source: Path) -> ReferenceSettings:
     if "epochs" not in table:
         raise InputError(source, "reference.epochs", "required: TransPose epochs on the corpus")
     table = dict(table)
-    table["corpus"] = _resolve(source.parent, table["corpus"])
+    table["corpus"] = resolve_path(source.parent, table["corpus"])
     if isinstance(table.get("source"), str) and table["source"]:
-        table["source"] = _resolve(source.parent, table["source"])
-    ref = _build(ReferenceSettings, table, source, "reference")
+        table["source"] = resolve_path(source.parent, table["source"])
+    ref = build_dataclass(ReferenceSettings, table, source, "reference")
     if not Path(ref.corpus).is_file():
         raise InputError(source, "reference.corpus", f"no such corpus config: {ref.corpus}")
     corpus = load_corpus_config(ref.corpus)  # its own errors name the corpus file and key
@@ -130,7 +130,7 @@ def parse_suite(raw: dict[str, Any], source: str | Path = "<config>", quick: boo
         data_over = table.get("data", {})
         if not isinstance(data_over, dict):
             raise InputError(source, f"{where}.data", "must be a table of [data] keys")
-        set_raw = _merge(base, {"data": data_over})
+        set_raw = merge_tables(base, {"data": data_over})
         set_raw["study"] = {**(base.get("study") or {}), "name": f"{study_name}, basic set {name}"}
         cfg = parse_study(set_raw, source, profile_name, data_where=f"{where}.data",
                           arms=_set_arms(table, where, arms, source), basic_set=name, reference=reference)
