@@ -241,3 +241,49 @@ def test_no_emulator_outlives_the_process_that_started_it(qemu_image, tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+
+
+def test_runs_without_semihosting_as_on_a_board_with_no_debugger(qemu_image):
+    """The semihosting BKPT then faults: the HardFault handler skips it and the firmware streams on."""
+    import os
+    import select
+    import time
+    import tty
+
+    from poseaug_stream.stream.mock.qemu import qemu_command
+
+    cmd = qemu_command(qemu_image)
+    i = cmd.index("-semihosting-config")
+    cmd = cmd[:i] + cmd[i + 2:]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = re.search(r"char device redirected to (\S+)", proc.stdout.readline()).group(1)
+        fd = os.open(port, os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(fd)
+        time.sleep(1.2)  # a pty nobody held open is polled by QEMU once a second
+        os.write(fd, encode_message(Command(seq=1, timestamp_us=0, kind=MsgType.CMD_START)))
+        dec, frames = StreamDecoder(), []
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            if select.select([fd], [], [], 0.05)[0]:
+                frames += dec.feed(os.read(fd, 65536))
+        os.close(fd)
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+    acks = [(f.acked_seq, f.result) for f in frames if isinstance(f, Ack)]
+    assert acks == [(1, AckResult.OK)] and sum(isinstance(f, ImuSample) for f in frames) > 60
+    assert "poseaug-fw:" not in err  # no log without semihosting
+
+
+def test_an_image_qemu_cannot_boot_is_one_line_and_leaves_nothing_behind(qemu_image, tmp_path):
+    from poseaug_stream.errors import InputError
+
+    bad = tmp_path / "big.elf"
+    bad.write_bytes(bytes(5_000_000))  # not an ELF, and larger than the board's 4 MB of code memory
+    dev = QemuDevice(image=bad, link=str(tmp_path / "tty"))
+    with pytest.raises(InputError, match=r"^qemu-system-arm: did not start the board: .*Could not load kernel") as e:
+        dev.start()
+    assert "\n" not in str(e.value) and not (tmp_path / "tty").exists() and dev.proc.poll() is not None
+    with pytest.raises(InputError, match="no such firmware image"):
+        QemuDevice(image=tmp_path / "missing.elf").start()

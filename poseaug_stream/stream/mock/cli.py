@@ -66,7 +66,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="boot the firmware of firmware_protocol/qemu on QEMU's mps2-an385 (Cortex-M3) with its UART "
                         "on the pty (builds the image when missing); it streams its own motion table after cmd_start. "
                         "Takes --link, --drop-commands, --seconds (wall time) and --stats-json (the firmware's counters)")
-    q.add_argument("--qemu-image", type=Path, default=None, metavar="ELF", help="firmware image to boot instead")
+    q.add_argument("--qemu-image", type=Path, default=None, metavar="ELF", help="firmware image to boot instead (built from firmware_protocol/qemu: it must log its boot over "
+                        "semihosting)")
     q.add_argument("--icount", type=number(0, 10, integer=True, name="shift"), default=None, metavar="SHIFT",
                    help="QEMU -icount shift=SHIFT: emulated time from the instruction count (deterministic, but slower "
                         "than real time); default off: real-time pacing")

@@ -2,8 +2,9 @@
 bare-metal firmware of ``firmware_protocol/qemu`` with its UART on a pseudo-terminal.
 
 :class:`QemuDevice` boots the image (building it first when it is missing, :func:`build_image`),
-reads the pty path QEMU prints, holds the pty's slave side open (so QEMU treats the UART as
-wired from the start, as a board on a USB-serial adapter is), checks that QEMU reads it, and
+reads the pty path QEMU prints, waits for the firmware's boot line, holds the pty's slave side
+open (so QEMU treats the UART as wired from the start, as a board on a USB-serial adapter is),
+checks that QEMU reads it, and
 links it at ``link`` like the mock device does: ``poseaug stream --serial LINK`` opens it as it
 would open ``/dev/ttyUSB0``. The firmware logs every event over semihosting (QEMU's stderr);
 :class:`FirmwareLog` keeps them, so tests compare what the firmware says it sent with what the
@@ -26,6 +27,7 @@ import ctypes
 import fcntl
 import logging
 import os
+import queue
 import re
 import shutil
 import signal
@@ -105,11 +107,15 @@ def qemu_command(image: str | Path, drop_commands: int = 0, icount_shift: int | 
     return cmd
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: SIGKILL when the parent thread dies (Linux prctl)."""
+def _pdeathsig_setter() -> Callable[[], None]:
+    """A function for the child (before exec) that asks for SIGKILL when the parent thread dies
+    (Linux prctl). prctl is looked up here, in the parent: the child only calls it."""
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):  # not Linux: no tie; stop() still ends QEMU
+        return lambda: None
     pr_set_pdeathsig = 1
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    return lambda: prctl(pr_set_pdeathsig, int(signal.SIGKILL))
 
 
 def parse_log_line(text: str) -> dict | None:
@@ -205,11 +211,11 @@ class QemuDevice:
         cmd = qemu_command(self.image, self.drop_commands, self.icount_shift, self.qemu)
         log.debug("starting %s", " ".join(cmd))
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, bufsize=1, preexec_fn=_die_with_parent)
+                                     text=True, bufsize=1, preexec_fn=_pdeathsig_setter())
         try:
-            self.port = self._read_pty_path()
             self._reader(self.proc.stderr, self.log.add_line, "qemu-stderr")
-            self._reader(self.proc.stdout, self.log.add_line, "qemu-stdout")
+            self.port = self._read_pty_path()
+            self._wait_for_boot()
             self._wire_uart()
             if self.link:
                 tmp = f"{self.link}.{os.getpid()}.tmp"
@@ -223,25 +229,50 @@ class QemuDevice:
         return self.link or self.port
 
     def _read_pty_path(self) -> str:
-        end = time.monotonic() + self.boot_timeout_s
-        lines = []
-        while time.monotonic() < end:
-            line = self.proc.stdout.readline()  # QEMU prints the pty line at once; EOF when it dies
-            if not line:
-                break
+        """QEMU prints the pty's path on stdout as it starts (EOF there: it died)."""
+        found: queue.Queue = queue.Queue()
+
+        def on_line(line: str) -> None:
             m = _PTY_LINE.search(line)
             if m:
-                return m.group(1)
-            lines.append(line.strip())
-        self.proc.poll()
-        err = self.proc.stderr.read() if self.proc.returncode is not None else ""
-        why = (err.strip().splitlines() or lines or ["no pty line"])[-1]
-        raise InputError(self.qemu, None, f"did not start the board: {why}")
+                found.put(m.group(1))
+            self.log.add_line(line)
 
-    def _reader(self, stream, sink: Callable[[str], None], name: str) -> None:
+        self._reader(self.proc.stdout, on_line, "qemu-stdout", at_end=lambda: found.put(None))
+        try:
+            port = found.get(timeout=self.boot_timeout_s)
+        except queue.Empty:
+            raise self._boot_error(f"no pty within {self.boot_timeout_s:g} s") from None
+        if port is None:  # stdout ended: QEMU exited
+            raise self._boot_error("it exited without a pty")
+        return port
+
+    def _wait_for_boot(self) -> None:
+        """The firmware's first log line says it runs (QEMU prints the pty before it loads the image)."""
+        end = time.monotonic() + self.boot_timeout_s
+        while self.proc.poll() is None and time.monotonic() < end:
+            if self.log.wait_for(lambda ev: ev["event"] == "boot", 0.05) is not None:
+                return
+        raise self._boot_error(f"the firmware did not log its boot within {self.boot_timeout_s:g} s")
+
+    def _boot_error(self, fallback: str) -> InputError:
+        """QEMU exited (its last message says why) or stalled (``fallback``) while booting."""
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.proc.wait(2)
+        exited = self.proc.poll() is not None
+        if exited:
+            for t in self._threads:
+                t.join(2)  # the pipes are at their end: the readers finish
+        lines = list(self.log.other_lines)
+        why = lines[-1] if exited and lines else fallback
+        return InputError(self.qemu, None, f"did not start the board: {why}")
+
+    def _reader(self, stream, sink: Callable[[str], None], name: str, at_end: Callable[[], None] | None = None) -> None:
         def run():
             for line in stream:
                 sink(line)
+            if at_end is not None:
+                at_end()
 
         t = threading.Thread(target=run, name=name, daemon=True)
         t.start()
@@ -250,20 +281,21 @@ class QemuDevice:
     def _wire_uart(self) -> None:
         """Hold the slave open and wait until QEMU reads the UART: it polls a pty nobody has
         open only once a second, and would drop commands sent before it noticed."""
-        fd = os.open(self.port, os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
+        try:
+            fd = os.open(self.port, os.O_RDWR | os.O_NOCTTY)
+            tty.setraw(fd)
+        except (OSError, termios.error):
+            raise self._boot_error(f"cannot open its pty {self.port}") from None
         self._slave = fd
         os.write(fd, b"\x00")  # an empty frame: a delimiter the firmware ignores
         end = time.monotonic() + 3.0
-        while time.monotonic() < end:
+        while time.monotonic() < end and self.proc.poll() is None:
             pending = struct.unpack("i", fcntl.ioctl(fd, termios.TIOCOUTQ, b"\0\0\0\0"))[0]
             if pending == 0:
                 termios.tcflush(fd, termios.TCIFLUSH)  # what the firmware sent before: nobody heard it
                 return
-            if self.proc.poll() is not None:
-                break
             time.sleep(0.01)
-        raise InputError(self.qemu, None, "the emulated UART does not read its input (QEMU stalled)")
+        raise self._boot_error("the emulated UART does not read its input (QEMU stalled)")
 
     @property
     def running(self) -> bool:
