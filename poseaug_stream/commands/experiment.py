@@ -132,7 +132,7 @@ def _run_suite(args: argparse.Namespace, suite) -> int:
     ref = combined["reference"]
     print(f"reference: {ref['status']}" + (f" ({ref['reason']})" if ref.get("reason") else ""))
     print(f"wrote {args.output / TABLE_FILE} and results.json (and each basic set's folder); {failed} failed runs")
-    missing = sum(len(s["missing"]) for s in combined["sets"])
+    missing = sum(len(s.get("missing", [])) for s in combined["sets"])
     if missing:
         print(f"{missing} runs not finished: finish them with `{_command()}`")
     return 1 if failed else 0
@@ -214,7 +214,7 @@ def _report(args: argparse.Namespace) -> int:
     config = _config(args)
     if isinstance(config, SuiteConfig):
         combined = SuiteRunner(config, args.output, dip=args.dip, progress=False).report()
-        missing = sum(len(s["missing"]) for s in combined["sets"])
+        missing = sum(len(s.get("missing", [])) for s in combined["sets"])
         print(f"wrote {args.output / TABLE_FILE} and each basic set's; reference {combined['reference']['status']}"
               + (f"; {missing} runs not finished" if missing else ""))
         return 0

@@ -66,11 +66,15 @@ def conclusion_rows(results: dict[str, Any]) -> dict[str, Any]:
 
 
 def collect_suite(runner: "SuiteRunner", set_results: list[dict[str, Any]], reference: dict[str, Any]) -> dict[str, Any]:
-    """``DIR/results.json`` of a suite from its basic sets' results and the reference's status."""
+    """``DIR/results.json`` of a suite from its basic sets' results (None: a set not started yet)
+    and the reference's status."""
     suite = runner.suite
     sets = []
     for bs, res in zip(suite.sets, set_results):
-        sets.append({"name": bs.name, "slug": bs.slug, "dir": str(runner.root / bs.slug), "data": res["data"],
+        if res is None:
+            sets.append({"name": bs.name, "slug": bs.slug, "dir": str(runner.root / bs.slug), "status": "not started"})
+            continue
+        sets.append({"name": bs.name, "slug": bs.slug, "dir": str(runner.root / bs.slug), "status": "ran", "data": res["data"],
                      "baseline": res["baseline"], "variants": res["variants"], "runs": res["runs"],
                      "summary": res["summary"]["test"], "conclusion": conclusion_rows(res),
                      "sources": res["sources"], "failures": res["failures"], "missing": res["missing"],
@@ -81,13 +85,14 @@ def collect_suite(runner: "SuiteRunner", set_results: list[dict[str, Any]], refe
         ref.update(summary=rr["summary"]["test"], data=rr["data"], runs=rr["runs"],
                    costs={k: rr["costs"][k] for k in ("total_wall_s", "total_cpu_s")},
                    corpus=(rr["stages"].get("corpus") or {}).get("result"))
-    command = runner.command or next((r.get("command") for r in set_results if r.get("command")), None)
-    costs = {"total_wall_s": sum(s["costs"]["total_wall_s"] for s in sets) + (ref.get("costs") or {}).get("total_wall_s", 0),
-             "total_cpu_s": sum(s["costs"]["total_cpu_s"] for s in sets) + (ref.get("costs") or {}).get("total_cpu_s", 0)}
+    ran = [s for s in sets if s["status"] == "ran"]
+    command = runner.command or next((r.get("command") for r in set_results if r and r.get("command")), None)
+    costs = {key: sum(s["costs"][key] for s in ran) + (ref.get("costs") or {}).get(key, 0)
+             for key in ("total_wall_s", "total_cpu_s")}
     return {"format": SUITE_FORMAT, "version": 1, "name": suite.name, "profile": suite.profile, "command": command,
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "machine": machine_info(),
             "metrics": list(suite.base.study.metrics), "seeds": list(suite.base.study.seeds),
-            "prior": next((r.get("prior") for r in set_results if r.get("prior")), None),
+            "prior": next((r.get("prior") for r in set_results if r and r.get("prior")), None),
             "sets": sets, "reference": ref, "costs": costs}
 
 
@@ -104,7 +109,7 @@ def format_conclusion(suite: dict[str, Any]) -> str:
            "IMU noise), paired by seed; mean ± sample std over seeds, **bold** where the change exceeds the seed "
            f"spread (|mean| > std). Target: pos and ang both {TARGET_PERCENT:+.0f} % or better against NoAug, "
            "beyond the spread."]
-    for s in suite["sets"]:
+    for s in (s for s in suite["sets"] if s["status"] == "ran"):
         c = s["conclusion"]
         spread = ", ".join(f"{SHORT_LABELS[m]} {v:.1f} %" for m, v in c["baseline_spread_percent"].items())
         out += ["", f"### {s['name']}", "",
@@ -138,6 +143,10 @@ def format_suite_markdown(suite: dict[str, Any], set_results: list[dict[str, Any
         out.append(f"- Prior: `{prior['file']}` ({prior['name']}, sha256 {prior['sha256'][:12]}), latent scale "
                    f"{prior['latent_scale']:g}")
     for s, res in zip(suite["sets"], set_results):
+        if res is None:
+            out += ["", f"## {s['name']}", "", "Not started yet: " + (f"`{suite['command']}` runs it (what is done "
+                    "is kept)." if suite["command"] else "run the suite's command again (what is done is kept).")]
+            continue
         sp = s["data"].get("splits", {})
         out += ["", f"## {s['name']}", "",
                 f"[{s['slug']}/results.md]({s['slug']}/results.md); sizes: "
@@ -148,7 +157,7 @@ def format_suite_markdown(suite: dict[str, Any], set_results: list[dict[str, Any
     out += ["", "## Reference", "", _reference_text(suite["reference"])]
     out += ["", "## Conclusion data", "", format_conclusion(suite)]
     out += ["", "## Costs", "", "| Part | Wall (min) | CPU (min) |", "|---|---|---|"]
-    for s in suite["sets"]:
+    for s in (s for s in suite["sets"] if s["status"] == "ran"):
         out.append(f"| {s['name']} | {s['costs']['total_wall_s'] / 60:.1f} | {s['costs']['total_cpu_s'] / 60:.1f} |")
     if suite["reference"].get("costs"):
         c = suite["reference"]["costs"]

@@ -89,11 +89,10 @@ class SuiteRunner:
         from poseaug_stream.mocap.experiment.report import write_report
         from poseaug_stream.mocap.experiment.suite_report import write_suite_report
 
-        results = []
-        for bs in self.suite.sets:
-            if not (self.root / bs.slug / STATE_FILE).is_file():
-                raise InputError(self.root / bs.slug, None, f"basic set {bs.name!r} has not run: no {STATE_FILE}")
-            results.append(write_report(self.set_runner(bs)))
+        started = [(self.root / bs.slug / STATE_FILE).is_file() for bs in self.suite.sets]
+        if not any(started):
+            raise InputError(self.root, None, f"no basic set of this suite has run here (no */{STATE_FILE})")
+        results = [write_report(self.set_runner(bs)) if ok else None for bs, ok in zip(self.suite.sets, started)]
         return write_suite_report(self, results, self._earlier_reference(self.reference_source()[1]))
 
     def _earlier_reference(self, why: str) -> dict[str, Any]:

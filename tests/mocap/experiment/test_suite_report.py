@@ -3,12 +3,16 @@ paired changes against each arm's compare_to and against Jitter, the seed-spread
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
 from poseaug_stream.mocap.experiment.report import format_table, summarize
 from poseaug_stream.mocap.experiment.suite_report import conclusion_rows, format_conclusion
 
 METRICS = ("pos_cm", "ang_deg")
+REPO_EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 
 
 def _v(key, label, kind, factor=0, compare_to="noaug", imu_noise="realistic", vae=None, minutes=2.0):
@@ -79,7 +83,59 @@ def test_conclusion_data_against_noaug_and_jitter():
     assert nn["compare_label"] == "NoAug nn" and nn["jitter"] is None  # Jitter trained with other IMU noise
     assert nn["vs_compare_to"]["pos_cm"]["exceeds_spread"] is False and nn["meets_target"] is False
     assert c["baseline_spread_percent"]["pos_cm"] == pytest.approx(100.0 * 1.0 / 11.0)
-    text = format_conclusion({"sets": [{"name": "set A", "conclusion": c}]})
+    text = format_conclusion({"sets": [{"name": "set A", "status": "ran", "conclusion": c}]})
     assert "| PoseAugment 4x | prior | NoAug | **-10.0 ± 0.0 %** | **-10.0 ± 0.0 %** | **-10.0 ± 0.0 %** |" in text
     assert "| PA nn 4x | prior | NoAug nn | +2.0 ± 6.1 % | +0.0 ± 0.0 % | – | – | no |" in text
     assert "NoAug's seed-to-seed spread (std / mean): Pos err (cm) 9.1 %, Ang err (deg) 4.8 %." in text
+
+
+SUITE_TOML = f"""
+[study]
+name = "partial suite"
+seeds = [0]
+metrics = ["pos_cm", "ang_deg"]
+[data]
+kind = "dataset"
+path = "data_a"
+[[arms]]
+name = "NoAug"
+kind = "noaug"
+[[arms]]
+name = "Jitter"
+kind = "jitter"
+sigma = 0.05
+[[basic_sets]]
+name = "A"
+[[basic_sets]]
+name = "B"
+data = {{ path = "data_b" }}
+[reference]
+corpus = "{REPO_EXAMPLES}/corpus_bandai_ds2.toml"
+epochs = 1
+"""
+
+
+def test_report_of_a_suite_whose_second_set_has_not_started(tmp_path, capsys):
+    """``experiment report`` on an interrupted suite: the finished set's table, the set not started
+    and the missing reference named with what to run."""
+    from poseaug_stream.cli import main
+    from poseaug_stream.mocap.experiment.runner import StudyRunner
+    from poseaug_stream.mocap.experiment.suite import load_suite
+
+    config = tmp_path / "suite.toml"
+    config.write_text(SUITE_TOML)
+    out = tmp_path / "out"
+    suite = load_suite(config)
+    runner = StudyRunner(suite.sets[0].config, out / "a", command="poseaug experiment run suite.toml -o out")
+    for key, pos in (("run/noaug/s0", 10.0), ("run/jitter/s0", 9.0)):
+        runner.state.update(key, status="done", result={"test": {"pos_cm": pos, "ang_deg": 20.0}}, fingerprint="f")
+    assert main(["experiment", "report", str(config), "-o", str(out)]) == 0
+    assert "reference skipped" in capsys.readouterr().out
+    md = (out / "results.md").read_text()
+    assert "| Jitter (σ = 0.05) | 1x | -10.0 % | +0.0 % |" in md
+    assert "## B\n\nNot started yet: `poseaug experiment run suite.toml -o out` runs it" in md
+    assert "Not trained (no --corpus-source was given)" in md
+    combined = json.loads((out / "results.json").read_text())
+    assert [s["status"] for s in combined["sets"]] == ["ran", "not started"]
+    assert combined["sets"][0]["summary"]["jitter"]["rel"]["pos_cm"]["mean"] == pytest.approx(-10.0)
+    assert main(["experiment", "report", str(config), "-o", str(tmp_path / "empty")]) == 2  # nothing ran there
