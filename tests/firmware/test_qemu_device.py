@@ -287,3 +287,24 @@ def test_an_image_qemu_cannot_boot_is_one_line_and_leaves_nothing_behind(qemu_im
     assert "\n" not in str(e.value) and not (tmp_path / "tty").exists() and dev.proc.poll() is not None
     with pytest.raises(InputError, match="no such firmware image"):
         QemuDevice(image=tmp_path / "missing.elf").start()
+
+
+@pytest.mark.skipif(shutil.which("pgrep") is None, reason="package missing: procps (pgrep)")
+def test_ctrl_c_stops_the_emulator_and_removes_the_link(qemu_image, tmp_path):
+    import signal
+    import sys
+
+    link = tmp_path / "tty"
+    proc = subprocess.Popen([sys.executable, "-m", "poseaug_stream.cli", "mock-device", "--qemu", "--qemu-image",
+                             str(qemu_image), "--link", str(link)], stderr=subprocess.PIPE, text=True)
+    try:
+        assert "firmware on QEMU" in proc.stderr.readline() and link.is_symlink()
+        qemu_pid = int(subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()[0])
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+    assert proc.returncode == 0 and not link.exists() and not _alive(qemu_pid)
+    assert "mock device (QEMU): sent 0 IMU frames" in err  # nobody started it
