@@ -109,7 +109,8 @@ def parse_suite(raw: dict[str, Any], source: str | Path = "<config>", quick: boo
     reference = None if "reference" not in raw else _parse_reference(raw["reference"], source)
     arms = parse_arms(raw.get("arms", []), source)
     base = {k: v for k, v in raw.items() if k not in ("basic_sets", "reference")}
-    study_name = (raw.get("study") or {}).get("name", "study") if isinstance(raw.get("study"), dict) else "study"
+    study_table = raw.get("study", {})
+    study_name = study_table.get("name", "study") if isinstance(study_table, dict) else "study"
     sets, slugs = [], {}
     for i, table in enumerate(sets_raw):
         where = f"basic_sets[{i}]"
@@ -131,7 +132,8 @@ def parse_suite(raw: dict[str, Any], source: str | Path = "<config>", quick: boo
         if not isinstance(data_over, dict):
             raise InputError(source, f"{where}.data", "must be a table of [data] keys")
         set_raw = merge_tables(base, {"data": data_over})
-        set_raw["study"] = {**(base.get("study") or {}), "name": f"{study_name}, basic set {name}"}
+        if isinstance(study_table, dict):  # (a non-table [study] is parse_study's error to report)
+            set_raw["study"] = {**study_table, "name": f"{study_name}, basic set {name}"}
         cfg = parse_study(set_raw, source, profile_name, data_where=f"{where}.data",
                           arms=_set_arms(table, where, arms, source), basic_set=name, reference=reference)
         sets.append(BasicSetStudy(name, slug, cfg))
