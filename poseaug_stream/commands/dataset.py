@@ -45,8 +45,10 @@ def register(groups) -> None:
     p = g.add_parser("merge", help="one dataset over the splits of others, each keeping its own split",
                      description="Write DATASET_DIR/index.json over the sequences of other datasets (nothing is "
                      "copied): every part keeps its own train/val/test split, so a test split never leaks into "
-                     "training. PART is a dataset folder, optionally with the splits to take: DIR:train,val.")
-    p.add_argument("parts", nargs="+", metavar="PART", help="dataset folder, or DIR:SPLIT[,SPLIT] (e.g. data/bandai:train,val)")
+                     "training. PART is a dataset folder, optionally with the splits to take (DIR:train,val) and a training "
+                     "weight (DIR:train,val@8 lists its train sequences 8 times; val and test once).")
+    p.add_argument("parts", nargs="+", metavar="PART",
+                   help="dataset folder, or DIR:SPLIT[,SPLIT][@K] (e.g. data/bandai:train,val@8)")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="DATASET_DIR", help="merged dataset folder to write")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of text")
     p.set_defaults(func=_merge)

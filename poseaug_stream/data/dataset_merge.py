@@ -4,6 +4,10 @@ Training on captured + generated motion must not re-split the parts: the dataset
 model cards and the study report on would leak into training. ``merge_datasets`` writes an index
 whose entries point at the parts' sequence files (nothing is copied) with their split, their tags
 and a ``part`` tag, so ``poseaug dataset info`` shows minutes per part.
+
+A part may weigh more in training: ``DIR:train,val@8`` lists its train sequences 8 times (each
+repeat is a separate entry, so the trainer cuts it into windows at its own random phase); its
+val and test sequences are listed once, so the validation and test metrics are not reweighted.
 """
 
 from __future__ import annotations
@@ -19,22 +23,37 @@ from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_write_json
 
 
-def parse_part(spec: str) -> tuple[Path, tuple[str, ...]]:
-    """``DIR`` or ``DIR:train,val`` -> (folder, splits taken)."""
+MAX_REPEAT = 100
+
+
+def parse_part(spec: str) -> tuple[Path, tuple[str, ...], int]:
+    """``DIR``, ``DIR:train,val`` or either with ``@K`` -> (folder, splits taken, train repeats)."""
+    repeat = 1
+    weighted = re.search(r"@([^@:/]*)$", spec)
+    if weighted:
+        text = weighted.group(1)
+        if not text.isdigit() or not 1 <= int(text) <= MAX_REPEAT:
+            raise InputError(spec, "repeat", f"@K takes the train split K times, K a whole number 1..{MAX_REPEAT} "
+                             f"(got {text!r})")
+        repeat, spec = int(text), spec[:weighted.start()]
     folder, _, splits = spec.rpartition(":") if re.search(r":[a-z,]+$", spec) else (spec, "", "")
     chosen = tuple(s for s in splits.split(",") if s) or SPLITS
     bad = [s for s in chosen if s not in SPLITS]
     if bad:
         raise InputError(spec, "splits", f"unknown split {bad[0]!r} (expected {', '.join(SPLITS)})")
-    return Path(folder), chosen
+    return Path(folder), chosen, repeat
 
 
-def merge_datasets(parts: Sequence[tuple[str | Path, Sequence[str]]], out_dir: str | Path) -> DatasetIndex:
-    """Write ``out_dir/index.json`` over the chosen splits of each part; returns the merged index."""
+def merge_datasets(parts: Sequence[tuple], out_dir: str | Path) -> DatasetIndex:
+    """Write ``out_dir/index.json`` over the chosen splits of each part; returns the merged index.
+
+    ``parts``: (folder, splits) or (folder, splits, train repeats), as :func:`parse_part` gives."""
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     entries, records, names = [], [], set()
-    for folder, splits in parts:
+    for part in parts:
+        folder, splits = part[0], part[1]
+        repeat = int(part[2]) if len(part) > 2 else 1
         index = load_dataset(folder)
         name = Path(index.root).resolve().name
         while name in names:  # two parts with one folder name: keep ids unique
@@ -49,10 +68,11 @@ def merge_datasets(parts: Sequence[tuple[str | Path, Sequence[str]]], out_dir: s
                 file = os.path.relpath(target, root.resolve())
             except ValueError:  # another drive (Windows): an absolute path
                 file = str(target)
-            entries.append({**asdict(e), "id": f"{name}__{e.id}", "file": file,
-                            "tags": {**(e.tags or {}), "part": name}})
+            for k in range(repeat if e.split == "train" else 1):
+                entries.append({**asdict(e), "id": f"{name}__{e.id}" + (f"__r{k}" if k else ""), "file": file,
+                                "tags": {**(e.tags or {}), "part": name}})
         records.append({"path": str(Path(folder).resolve()), "name": name, "splits": list(splits),
-                        "files": len(taken), "config": index.config})
+                        "files": len(taken), "train_repeat": repeat, "config": index.config})
     entries.sort(key=lambda e: e["id"])
     atomic_write_json(root / INDEX_NAME, {
         "format": FORMAT_NAME, "schema_version": SCHEMA_VERSION, "config": {"merged_from": records},

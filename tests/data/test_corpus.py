@@ -155,3 +155,23 @@ def test_merge_keeps_each_parts_split_and_copies_nothing(tmp_path, ds2_like, cap
     info = json.loads(capsys.readouterr().out)
     assert set(info["by_tag"]["part"]) == {"a", "b"}
 
+
+def test_merge_weights_a_parts_train_split_only(tmp_path, ds2_like):
+    from poseaug_stream.data.dataset_merge import merge_datasets, parse_part
+
+    a = build_dataset([ds2_like], tmp_path / "a", progress=False)
+    assert parse_part(f"{a.root}:train,val@3") == (a.root, ("train", "val"), 3)
+    assert parse_part(f"{a.root}@2")[1:] == (("train", "val", "test"), 2)
+    merged = merge_datasets([parse_part(f"{a.root}@3")], tmp_path / "m")
+    train = [e for e in a.ok if e.split == "train"]
+    # train listed 3 times (distinct ids, same files), val and test once: their metrics keep their weights
+    assert len(merged.files("train")) == 3 * len(train)
+    assert {e.id for e in merged.ok if e.split == "train"} == {
+        f"a__{e.id}" + sfx for e in train for sfx in ("", "__r1", "__r2")}
+    assert merged.duration_s("train") == pytest.approx(3 * a.duration_s("train"))
+    assert merged.duration_s("val") == pytest.approx(a.duration_s("val"))
+    assert merged.duration_s("test") == pytest.approx(a.duration_s("test"))
+    for bad in ("@0", "@x", "@101", "@"):
+        with pytest.raises(InputError, match="@K takes the train split K times"):
+            parse_part(f"{a.root}:train{bad}")
+
