@@ -37,6 +37,7 @@ from poseaug_stream.body.rotations import matrix_to_quat_wxyz
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.record import ImuSequence
 from poseaug_stream.stream.mock.faults import FaultConfig, FaultInjector
+from poseaug_stream.stream.mock.ptylink import publish_link, remove_link
 from poseaug_stream.stream.protocol import framing
 from poseaug_stream.stream.protocol.messages import (DEVICE_FLAG_HAS_GYRO, DEVICE_FLAG_STREAMING, STATUS_FLAG_STREAMING,
                                                      STATUS_VALID, Ack, AckResult, Command, DeviceInfo, FrameError,
@@ -403,18 +404,11 @@ class MockDevice:
         os.set_blocking(master, False)
         self._master = master
         self._attached_at = None
-        link = self.config.link
-        if link:
-            tmp = f"{link}.{os.getpid()}.tmp"
-            if os.path.lexists(tmp):
-                os.unlink(tmp)
-            os.symlink(self.port, tmp)
-            os.replace(tmp, link)
+        if self.config.link:
+            publish_link(self.config.link, self.port)
 
     def _close_pty(self) -> None:
-        link = self.config.link
-        if link and os.path.islink(link) and self.port and os.readlink(link) == self.port:
-            os.unlink(link)
+        remove_link(self.config.link, self.port)
         if self._master is not None:
             os.close(self._master)
             self._master = None

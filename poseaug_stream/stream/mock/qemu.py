@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Callable
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.stream.mock.ptylink import publish_link, stop_process
 
 log = logging.getLogger(__name__)
 
@@ -218,11 +219,7 @@ class QemuDevice:
             self._wait_for_boot()
             self._wire_uart()
             if self.link:
-                tmp = f"{self.link}.{os.getpid()}.tmp"
-                if os.path.lexists(tmp):
-                    os.unlink(tmp)
-                os.symlink(self.port, tmp)
-                os.replace(tmp, self.link)
+                publish_link(self.link, self.port)
         except BaseException:
             self.stop()
             raise
@@ -306,13 +303,7 @@ class QemuDevice:
 
     def stop(self) -> None:
         """Stop QEMU (SIGTERM, then SIGKILL), close the pty, remove the link."""
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
+        stop_process(self.proc)
         for t in self._threads:
             t.join(2)
         if self._slave is not None:

@@ -14,6 +14,7 @@ import tty
 from pathlib import Path
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.stream.mock.ptylink import publish_link, stop_process
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 #: Where ``make test-firmware`` (cmake) or the tests' direct compile put the binary.
@@ -59,11 +60,7 @@ class VirtualDeviceProcess:
         self._master, self._slave = master, slave  # keep the slave open: the C program writes at once
         self.port = os.ttyname(slave)
         if self.link:
-            tmp = f"{self.link}.{os.getpid()}.tmp"
-            if os.path.lexists(tmp):
-                os.unlink(tmp)
-            os.symlink(self.port, tmp)
-            os.replace(tmp, self.link)
+            publish_link(self.link, self.port)
         self.proc = subprocess.Popen([str(self.binary), "--fd", str(master), *self.args, str(self.recording)],
                                      pass_fds=(master,), stderr=subprocess.PIPE)
         return self.link or self.port
@@ -72,12 +69,7 @@ class VirtualDeviceProcess:
         return self.proc.wait(timeout)
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+        stop_process(self.proc)
         for fd in (self._master, self._slave):
             if fd is not None:
                 try:
