@@ -5,33 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def _non_negative_int(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
+from poseaug_stream.commands import argtypes
 
 
-def _degrees(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of degrees, got {text!r}") from None
-    if not 0 <= value <= 180:
-        raise argparse.ArgumentTypeError(f"must be within 0..180 deg, got {text}")
-    return value
-
-
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not 0 < value <= 1000:  # also refuses nan
-        raise argparse.ArgumentTypeError(f"must be in (0, 1000], got {text}")
-    return value
-
+_degrees = argtypes.number(0.0, 180.0, name="degrees")
+_rate_hz = argtypes.number(0.0, 1000.0, lo_open=True, name="rate")
 
 def register(groups) -> None:
     g = groups.group("imu", "virtual IMUs: synthesize orientations and accelerations from motion")
@@ -42,7 +20,7 @@ def register(groups) -> None:
                    help="sensor noise preset (realistic = Bosch BMI160 data sheet values)")
     p.add_argument("--frame", choices=("global", "sensor"), default="global",
                    help="global: free acceleration, global frame (TransPose); sensor: specific force incl. gravity")
-    p.add_argument("--seed", type=_non_negative_int, default=0, help="noise seed")
+    p.add_argument("--seed", type=argtypes.non_negative_int, default=0, help="noise seed")
     p.add_argument("--smooth-n", type=int, default=4, help="acceleration smoothing span in frames at 60 Hz")
     p.add_argument("--ends", choices=("zero", "reflect"), default="zero", help="acceleration of the end frames")
     p.add_argument("--calibration-lead", action=argparse.BooleanOptionalAction, default=None,
@@ -62,11 +40,11 @@ def register(groups) -> None:
                    help="a site (left_forearm, right_forearm, left_lower_leg, right_lower_leg, head, pelvis) and its "
                         "CSV; repeat for each sensor")
     p.add_argument("-o", "--output", required=True, type=Path, help="IMU .npz to write")
-    p.add_argument("--fps", type=_rate, default=None, metavar="HZ",
+    p.add_argument("--fps", type=_rate_hz, default=None, metavar="HZ",
                    help="output rate (default: the files' OutputRate, else their measured rate)")
     p.add_argument("--align", choices=("time", "start"), default="time",
                    help="time: on SampleTimeFine (sensors synchronised in the DOT app); start: first samples together")
-    p.add_argument("--max-gap", type=_rate, default=1.0, metavar="S",
+    p.add_argument("--max-gap", type=argtypes.positive, default=1.0, metavar="S",
                    help="longest run of dropped packets to interpolate over, in seconds (default 1)")
     p.set_defaults(func=_import_dot)
 
