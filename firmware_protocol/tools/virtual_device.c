@@ -292,12 +292,18 @@ typedef struct {
     int fd;
     recording rec;
     int64_t t0_ns;
+    double clock_scale; /* device seconds per wall second: --speed, so a sped-up replay keeps the rate's spacing */
     uint16_t rate_hz;
     int streaming;
     pa_status_msg status;
 } device;
 
-static uint32_t device_clock_us(const device *d) { return (uint32_t)((now_ns() - d->t0_ns) / 1000); }
+static uint32_t device_time_us(const device *d, int64_t wall_ns)
+{
+    return (uint32_t)(uint64_t)((double)(wall_ns - d->t0_ns) * d->clock_scale / 1000.0);
+}
+
+static uint32_t device_clock_us(const device *d) { return device_time_us(d, now_ns()); }
 
 static void send_info(device *d, uint32_t ts)
 {
@@ -432,6 +438,7 @@ int main(int argc, char **argv)
     d.tx.seq = (uint16_t)o.start_seq;
     pa_rx_init(&rx);
     d.t0_ns = now_ns();
+    d.clock_scale = o.speed > 0 ? o.speed : 1.0;
     d.rate_hz = (uint16_t)((d.rec.rate_mhz + 500u) / 1000u);
     if (d.rate_hz == 0) d.rate_hz = 1;
     d.streaming = !o.commands;
@@ -444,16 +451,17 @@ int main(int argc, char **argv)
     if (o.commands) {
         /* Device clock and current rate drive the stream; the recording supplies the values. */
         uint32_t i = 0;
-        int64_t next = now_ns();
+        int64_t next = now_ns(), due;
         loop = 0;
         while (!stop_requested) {
             service_input(&d, &rx, next);
             if (stop_requested) break;
             if (now_ns() < next) continue;
+            due = next; /* a sample is stamped when it was due, not when a busy host let us write it */
             next += (int64_t)(1000000000.0 / (d.rate_hz * (o.speed > 0 ? o.speed : 1.0)));
             if (!d.streaming) continue;
             sample_msg(&d.rec, i, &m, &ts);
-            if (pa_encode_imu_sample(&d.tx, device_clock_us(&d), &m, w, sizeof w, &n) == PA_OK) write_all(d.fd, w, n);
+            if (pa_encode_imu_sample(&d.tx, device_time_us(&d, due), &m, w, sizeof w, &n) == PA_OK) write_all(d.fd, w, n);
             sent++;
             if (o.status_every > 0 && sent % (uint64_t)o.status_every == 0) send_status(&d, device_clock_us(&d));
             if (++i == d.rec.samples) {

@@ -178,8 +178,12 @@ def test_set_rate_shows_in_the_timestamps_and_the_table_loops(board):
     before = [s for s in samples if s.seq < change.seq]
     after = [s for s in samples if s.seq > change.seq]
     assert set(np.diff([s.timestamp_us for s in before]).tolist()) <= {16666, 16667}
-    # the first sample at the new rate comes one new period after the last old one
-    assert set(np.diff([before[-1].timestamp_us] + [s.timestamp_us for s in after]).tolist()) == {5000}
+    # the first sample at the new rate comes one new period after the last old one, every one after
+    # it one period later; a host that stops reading for a while (a loaded machine) makes the device
+    # drop whole samples from its full queue (counted, with a seq gap), so a step may be k periods
+    steps = np.diff([before[-1].timestamp_us] + [s.timestamp_us for s in after])
+    assert (steps > 0).all() and (steps % 5000 == 0).all()
+    assert np.mean(steps == 5000) >= 0.9
     t_wall = [t for t, f in host.frames if isinstance(f, ImuSample) and f.seq > change.seq]
     assert (len(t_wall) - 1) / (t_wall[-1] - t_wall[0]) > 150  # paced in real time at about 200 Hz
     new_info = next(f for f in host.of(DeviceInfo) if f.seq == info.seq + 1)

@@ -133,6 +133,31 @@ def test_commands_and_acks_through_the_c_decoder(c_tools, pty_pair, recording):
         port.close()
 
 
+def test_a_sped_up_device_keeps_the_rates_spacing_in_device_time(c_tools, pty_pair, recording):
+    """--speed 4 with commands: frames come 4x faster, but the device clock runs 4x too, so the
+    timestamps stay 1/rate apart (as a replay's recorded ones do): a host calibrating a sped-up
+    replay measures seconds of stillness in device time."""
+    master, slave_path = pty_pair
+    _, path = recording
+    port = serial.Serial(slave_path, baudrate=921600, timeout=0.02)
+    proc = subprocess.Popen([str(c_tools["virtual_device"]), "--fd", str(master), "--commands", "--no-info",
+                             "--speed", "4", "--loops", "0", str(path)], pass_fds=(master,), stderr=subprocess.PIPE)
+    dec = StreamDecoder()
+    try:
+        port.write(encode_message(Command(seq=0, timestamp_us=0, kind=MsgType.CMD_START)))
+        t0 = time.monotonic()
+        got = read_until(port, dec, lambda fr: sum(isinstance(f, ImuSample) for f in fr) >= 400)
+        wall_s = time.monotonic() - t0
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+        port.close()
+    stamps = np.array([f.timestamp_us for f in got if isinstance(f, ImuSample)], dtype=np.int64)
+    assert len(stamps) >= 400
+    assert 4500 <= np.median(np.diff(stamps)) <= 5500  # 200 Hz in device time (1250 us if the clock were wall time)
+    assert wall_s < 0.5 * len(stamps) / 200.0  # and the frames did come faster than real time
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_stops_within_a_second_of_a_signal_while_nobody_reads(c_tools, recording, sig):
     """--pty --loops 0 with no reader: the pty fills and write() blocks; a signal must still stop it."""
