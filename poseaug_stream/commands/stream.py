@@ -197,6 +197,7 @@ def _stream(args: argparse.Namespace) -> int:
     from poseaug_stream.stream.inference import load_estimator
     from poseaug_stream.stream.pipeline import Pipeline, PipelineConfig
     from poseaug_stream.stream.sinks.recorder import export_bvh, raw_path
+    from poseaug_stream.stream.sources.commands import CommandTimeout
     from poseaug_stream.utils.atomic import atomic_write_json
 
     if args.bvh is not None and args.record is None:
@@ -227,7 +228,7 @@ def _stream(args: argparse.Namespace) -> int:
         pipeline.run(seconds=args.seconds, idle_timeout_s=args.idle_exit)
     except KeyboardInterrupt:
         pass
-    except CalibrationError as exc:  # gave up after max_attempts: the run's files and counters still follow
+    except (CalibrationError, CommandTimeout) as exc:  # the run's files, counters and diagnosis still follow
         failed = exc
     if flow is not None and not flow.done and failed is None:
         failed = flow.incomplete_error()  # the samples ended first: that is a failure too, not exit 0
@@ -242,6 +243,8 @@ def _stream(args: argparse.Namespace) -> int:
           f"p99 {stats['latency_p99_ms']} ms", file=sys.stderr)
     for line in _diagnosis(stats, pipeline, args):
         print(f"stream: {line}", file=sys.stderr)
+    if isinstance(failed, CommandTimeout):  # the device never started: the lines above say what came instead
+        raise failed
     if failed is not None:
         kept = f" (the raw frames are saved in {raw_path(args.record)})" if args.record is not None else ""
         raise CalibrationError(f"{failed}{kept}")

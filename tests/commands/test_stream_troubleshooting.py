@@ -67,7 +67,10 @@ def test_missing_sensor_is_said_and_counted(tmp_path, capsys, caplog):
     assert capsys.readouterr().err.splitlines()[-1] == f"stream: sensor status: head not valid in {n} of {n} samples"
 
 
-def test_wrong_baud_rate_says_what_to_check(tmp_path, capsys):
+@pytest.mark.parametrize("seconds", [1.5, 4.5], ids=["before-start-gives-up", "start-never-acked"])
+def test_wrong_baud_rate_says_what_to_check(tmp_path, capsys, seconds):
+    """Within 3 s the run ends normally with the hint; after that the unanswered start is exit 2,
+    still after the counters and the hint (docs/hardware.md quotes both)."""
     master, slave = os.openpty()
     tty.setraw(slave)
     link = tmp_path / "tty"
@@ -83,15 +86,22 @@ def test_wrong_baud_rate_says_what_to_check(tmp_path, capsys):
     writer = threading.Thread(target=send, daemon=True)
     writer.start()
     try:
-        code = main(["stream", "--serial", str(link), "--baud", "115200", "--model", "off", "--seconds", "1.5",
-                     "--quiet"])
+        code = main(["stream", "--serial", str(link), "--baud", "115200", "--model", "off", "--seconds", str(seconds),
+                     "--quiet", "--stats-json", str(tmp_path / "stats.json")])
     finally:
         stop.set()
         writer.join()
         os.close(master)
         os.close(slave)
-    last = capsys.readouterr().err.splitlines()[-1]
-    assert code == 0
+    err = capsys.readouterr().err.splitlines()
+    assert json.loads((tmp_path / "stats.json").read_text())["frames"] == 0  # written either way
+    if seconds > 3.0:
+        assert code == 2
+        assert err[-1].startswith("poseaug: error: serial:") and "cmd_start: no ack after 15 tries in 3.0 s" in err[-1]
+        err = err[:-1]
+    else:
+        assert code == 0
+    last = err[-1]
     assert last.startswith("stream: ") and "bytes received, no valid frame (" in last
     assert last.endswith("undecodable): not --protocol poseaug at --baud 115200? Devices send at 921600 for the "
                          "reference ESP32 build, 115200 for a BNO08x in UART-RVC mode, 9600 or 115200 for WitMotion")
