@@ -164,6 +164,17 @@ def _fuzz_protocol(r: dict) -> list[Row]:
     ]
 
 
+def _training_record(model: str) -> dict | None:
+    """The shipped model's training record (``models/<stem>_training.json``, or ``_config.json``
+    for the first model), for its budget."""
+    stem = Path(model).stem
+    for suffix in ("_training.json", "_config.json"):
+        path = HERE.parent / "models" / f"{stem}{suffix}"
+        if path.is_file():
+            return json.loads(path.read_text())
+    return None
+
+
 def _model_cards(r: dict) -> list[Row]:
     rows = []
     for model, results in sorted(r["models"].items()):
@@ -171,6 +182,10 @@ def _model_cards(r: dict) -> list[Row]:
             rows.append((f"{model}: {x['test_set']} test split, IMU noise {x['imu_noise']}",
                          f"SIP {x['sip_deg']:.2f} deg, angular {x['ang_deg']:.2f} deg, positional {x['pos_cm']:.2f} cm",
                          f"{x['sequences']} clips, {x['frames']:,} frames; jitter {x['jitter']:.2f} (truth {x['jitter_gt']:.2f})"))
+        record = _training_record(model)
+        if record and "cpu_time_s" in record:
+            rows.append((f"{model}: training budget", f"{record['cpu_time_s'] / 60:.0f} CPU-min, {record['epochs_run']} epochs",
+                         f"wall {record['wall_time_s'] / 60:.0f} min on a shared 2-core machine, 1 torch thread"))
     return rows
 
 

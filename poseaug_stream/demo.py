@@ -8,7 +8,7 @@ Every stage it calls is the library's public path, so the demo doubles as a smok
    a calibration preamble: reference sensor held on the body axes, then a T-pose), played by the
    mock device (its own process) on a real pty at ``speed`` x real time. The host streams it
    with the serial source, runs the guided calibration on the preamble, steps the ONNX online
-   TransPose (``models/transpose_online.onnx``; without it, the no-network sensor-bone view)
+   TransPose (``models/transpose_online_captured.onnx``; without it, the no-network sensor-bone view)
    frame by frame, records, and prints the live rate, latency and pose error against the
    ground truth. Afterwards it checks the accounting (sent = received + dropped), the
    recovered mountings, and the pose error of the same model run offline on the same data with

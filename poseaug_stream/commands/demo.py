@@ -14,7 +14,8 @@ def register(groups) -> None:
     p.add_argument("--kinds", default="walk,stairs_up,jumping_jacks", help="comma-separated generated kinds")
     p.add_argument("--seed", type=int, default=0, help="seed of the generated motion, IMU noise and sensor mounting (default 0)")
     p.add_argument("--speed", type=float, default=1.0, help="live replay speed (1 = real time)")
-    p.add_argument("--model", default=None, help="ONNX model (default models/transpose_online.onnx)")
+    p.add_argument("--model", default=None, help="ONNX model (default models/transpose_online_captured.onnx: CC BY-NC 4.0; "
+                   "models/transpose_online.onnx: generated motion only)")
     p.add_argument("--no-live", action="store_true", help="skip the live part (offline motion and IMU only)")
     p.add_argument("--realtime", action="store_true", help="real-time scheduling for the capture loop (SCHED_FIFO)")
     p.set_defaults(func=_demo)

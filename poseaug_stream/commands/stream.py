@@ -33,8 +33,10 @@ def register(groups) -> None:
     p.add_argument("--speed", type=argtypes.non_negative, default=1.0,
                    help="--replay speed factor (1 = real time, 0 = as fast as possible)")
     p.add_argument("--model", default=None,
-                   help="ONNX model (default models/transpose_online.onnx when present); 'none': raw sensor bones "
-                        "on the skeleton; 'off': no poses (IMU only, any number of sensors)")
+                   help="ONNX model (default models/transpose_online_captured.onnx, trained on captured "
+                        "Bandai Namco motion: CC BY-NC 4.0, non-commercial use; models/transpose_online.onnx is "
+                        "trained on generated motion only, no data licence); 'none': raw sensor bones on the "
+                        "skeleton; 'off': no poses (IMU only, any number of sensors)")
     cal = p.add_mutually_exclusive_group()
     cal.add_argument("--calibration", type=Path, default=None, help="use this calibration file")
     cal.add_argument("--calibrate", nargs="?", const=Path("calibration.json"), type=Path, metavar="OUT",

@@ -30,8 +30,11 @@ from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
 
-#: Where the shipped online model lives (relative to the repository root).
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "transpose_online.onnx"
+#: The shipped online model ``poseaug stream`` uses unless told otherwise: trained on captured
+#: motion (Bandai Namco datasets 1 and 2, so CC BY-NC 4.0: non-commercial) and generated motion;
+#: ``GENERATED_ONLY_MODEL`` carries no data licence (models/*.md say how each scores).
+DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "transpose_online_captured.onnx"
+GENERATED_ONLY_MODEL = DEFAULT_MODEL.with_name("transpose_online.onnx")
 
 
 @dataclass(frozen=True)

@@ -69,3 +69,16 @@ def test_load_estimator(tmp_path, tiny_model):
     (tmp_path / "bad.onnx").write_bytes(b"nope")
     with pytest.raises(InputError):
         load_estimator(tmp_path / "bad.onnx")
+
+
+def test_the_default_model_ships_with_its_licence_stated_in_card_and_help(capsys):
+    from poseaug_stream.cli import main
+    from poseaug_stream.stream.inference import DEFAULT_MODEL, GENERATED_ONLY_MODEL
+
+    assert DEFAULT_MODEL.is_file() and GENERATED_ONLY_MODEL.is_file()  # the generated-only model stays available
+    assert "**Licence: CC BY-NC 4.0.**" in DEFAULT_MODEL.with_suffix(".md").read_text(encoding="utf-8")
+    with pytest.raises(SystemExit):
+        main(["stream", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert f"default models/{DEFAULT_MODEL.name}" in help_text and "CC BY-NC 4.0" in help_text
+    assert f"models/{GENERATED_ONLY_MODEL.name} is trained on generated motion only" in help_text
