@@ -4,8 +4,8 @@ The pipeline talks to a :class:`PoseEstimator`: ``reset()`` and ``step(x72) -> P
 call per 60 Hz frame, the recurrent state kept inside the estimator between calls. Two ship:
 
 - :class:`OnnxPoseEstimator`: the online TransPose exported to ONNX
-  (:class:`poseaug_stream.mocap.onnx_export.OnnxPoseStreamer`, onnxruntime with one intra-op
-  thread, LSTM states and translation carried between frames). ``models/transpose_online.onnx``.
+  (:class:`poseaug_stream.stream.onnx_runtime.OnnxPoseStreamer`, onnxruntime with one intra-op
+  thread, LSTM states and translation carried between frames; no torch). ``models/transpose_online.onnx``.
 - :class:`SensorBonePose`: no network; the six calibrated bone orientations are put on their
   joints and every other joint follows its parent. A debugging view of the raw sensors.
 
@@ -26,6 +26,7 @@ import numpy as np
 from poseaug_stream.body.skeleton import NUM_JOINTS, PARENTS
 from poseaug_stream.imu.sites import load_sites
 from poseaug_stream.imu.transpose_input import INPUT_SIZE, transpose_input
+from poseaug_stream.stream.onnx_runtime import OnnxPoseStreamer
 from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
@@ -65,11 +66,9 @@ def model_input(bone_ori: np.ndarray, acc_global_m_s2: np.ndarray) -> np.ndarray
 
 
 class OnnxPoseEstimator:
-    """The exported online TransPose (see :mod:`poseaug_stream.mocap.onnx_export`)."""
+    """The exported online TransPose (see :mod:`poseaug_stream.stream.onnx_runtime`)."""
 
     def __init__(self, model_path: str | Path, threads: int = 1, warmup: int = 3):
-        from poseaug_stream.mocap.onnx_export import OnnxPoseStreamer
-
         self.streamer = OnnxPoseStreamer(model_path, threads=threads)
         self.path = Path(model_path)
         self.name = f"onnx:{self.path.name}"

@@ -83,3 +83,15 @@ def test_session_options_are_single_threaded_and_sequential():
     so = session_options()
     assert so.intra_op_num_threads == 1 and so.inter_op_num_threads == 1
     assert so.execution_mode == ort.ExecutionMode.ORT_SEQUENTIAL
+
+
+def test_runtime_names_are_the_torch_free_runtime():
+    """Export and live side read one definition of the runtime, the state layout and the config."""
+    from poseaug_stream.mocap import model, onnx_export
+    from poseaug_stream.stream import onnx_runtime, transpose_config
+
+    for name in ("OnnxPoseStreamer", "StreamFrame", "state_names", "state_shapes", "session_options",
+                 "_check_state", "_check_graph", "ONNX_FORMAT"):
+        assert getattr(onnx_export, name) is getattr(onnx_runtime, name), name
+    assert model.TransPoseConfig is transpose_config.TransPoseConfig and model.STAGES is transpose_config.STAGES
+    assert onnx_runtime.state_names(model.TransPoseConfig())[:2] == ["h.pose_s1", "c.pose_s1"]
