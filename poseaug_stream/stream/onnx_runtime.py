@@ -102,7 +102,7 @@ class OnnxPoseModel:
     Immutable; every stream's state lives in its own :class:`OnnxStreamState`."""
 
     path: Path
-    session: Any  # onnxruntime.InferenceSession (run concurrently by several states)
+    session: Any  # onnxruntime.InferenceSession, shared by every state made from this model
     config: TransPoseConfig
     shapes: Mapping[str, tuple[int, ...]]  # state entry -> shape, graph order
     float16_weights: bool
