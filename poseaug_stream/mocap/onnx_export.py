@@ -21,8 +21,9 @@ The model's config and the state layout are in the ONNX metadata (``poseaug.*`` 
 The runtime (:class:`OnnxPoseStreamer`, the state layout) is torch-free, in
 :mod:`poseaug_stream.stream.onnx_runtime`; this module exports and checks parity.
 ``float16=True`` stores the weights as float16 (computation stays float32: each weight is cast
-back once, at session start, by constant folding): the network is first rounded to float16-representable weights, so the float16 file
-computes exactly what the rounded torch model computes, and parity is checked against that.
+back once, at session start, by constant folding): the network is first rounded to
+float16-representable weights, so the float16 file computes exactly what the rounded torch
+model computes, and parity is checked against that.
 """
 
 from __future__ import annotations
