@@ -36,3 +36,16 @@ def test_audit_catches_an_option_without_help():
 def test_every_option_and_command_of_poseaug_is_documented():
     missing = _undocumented(cli.build_parser())
     assert missing == [], "\n".join(missing)
+
+
+def test_building_the_parser_imports_no_heavy_package():
+    """``poseaug --help`` and every usage error build the whole parser: registering the commands
+    must not import the numerical stack (issue 18: --help went from ~0.55 s to ~0.18 s)."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "scipy", "onnxruntime", "matplotlib", "numpy", "pinocchio", "proxsuite", "serial")
+    code = ("import sys; from poseaug_stream.cli import build_parser; build_parser(); "
+            f"print(','.join(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == ""
