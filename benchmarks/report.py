@@ -206,6 +206,17 @@ def _motion_prior(r: dict) -> list[Row]:
     return rows
 
 
+def _startup(r: dict) -> list[Row]:
+    now, base, ratio, goal, met = r["now"], r["with_torch"], r["ratios_vs_with_torch"], r["goals"], r["goals_met"]
+    what = {"first_pose_s": ("process start to the first pose of the default ONNX model", "{:.2f} s"),
+            "stream_rss_mb": ("peak RSS of `poseaug stream --replay` (default model, 3 s)", "{:.0f} MB"),
+            "help_s": ("`poseaug --help`, process start to exit", "{:.2f} s")}
+    return [(label, fmt.format(now[k]) + f" (with torch imported first: {fmt.format(base[k])})",
+             f"{ratio[k]:.2f}x the torch baseline; goal < {fmt.format(goal[k])} {'met' if met[k] else 'NOT met'}; "
+             f"median of {r['repeats']} processes, load {r['machine']['load_average_1m']:.1f} before")
+            for k, (label, fmt) in what.items()]
+
+
 def _generic(r: dict) -> list[Row]:
     rows = []
     for k, v in sorted(r.items()):
@@ -227,6 +238,8 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
                          "python benchmarks/model_cards.py"),
     "motion_prior.json": ("Shipped motion prior: fidelity/diversity on data it never saw (model card)", _motion_prior,
                           "python benchmarks/prior_card.py"),
+    "startup.json": ("Start-up of the live side (no torch on the live path)", _startup,
+                     "python benchmarks/bench_startup.py"),
     "qemu_device.json": ("Device library on an emulated Cortex-M3 (QEMU mps2-an385, pty UART, shipped ONNX model)",
                          _qemu_device, "python benchmarks/bench_qemu_device.py"),
 }
