@@ -67,6 +67,9 @@ def test_poseaug_stream_on_the_emulated_board_shows_frames_poses_and_counters(qe
                             "5", "--record", str(out), "--stats-json", str(tmp_path / "stats.json"), "--quiet"],
                            cwd=REPO, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
+        # the firmware reports its counters with each status frame (every second of its clock): give it
+        # one more after the host stopped reading, so its count covers every frame the host got
+        time.sleep(1.5)
         mock.send_signal(signal.SIGTERM)
         _, mock_err = mock.communicate(timeout=20)
     finally:
