@@ -63,8 +63,8 @@ SECOND_SIGNAL = textwrap.dedent("""
     if __name__ == "__main__":
         child = multiprocessing.get_context("spawn").Process(target=time.sleep, args=(120,))
         child.start()
-        print(child.pid, flush=True)
         with signals.handle_signals():
+            print(child.pid, flush=True)  # only now: a signal before the handler is in would be Python's default
             try:
                 time.sleep(120)
             except signals.StopRequested:
@@ -120,6 +120,7 @@ def test_pool_workers_ignore_ctrl_c_and_stop_on_sigterm():
         assert proc.is_alive() and not running.done()
         t0 = time.monotonic()
         done, not_done = worker_pool.stop_pool(pool, [running, queued], grace_s=10.0)
+        proc.join(5.0)  # its futures are settled; the process itself may take a moment to exit
         assert time.monotonic() - t0 < 5.0 and not not_done and not proc.is_alive()
         with pytest.raises(StopRequested) as info:
             running.result()
