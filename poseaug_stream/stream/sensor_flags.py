@@ -44,6 +44,8 @@ class SensorFlags:
         if status is None:
             return []
         st = np.asarray(status, np.uint8)
+        if (st == STATUS_VALID).all():  # the common case on the per-frame path: one test, not one per flag
+            return []
         new = []
         for flag, (test, meaning) in FLAGS.items():
             hit = test(st)
