@@ -12,9 +12,10 @@ from poseaug_stream.data.motion import load_motion, save_motion
 
 @pytest.fixture
 def walk_file(tmp_path):
-    gen = pytest.importorskip("poseaug_stream.data.generated", reason="motion generator not present")
+    from poseaug_stream.data.generated import generate_motion
+
     path = tmp_path / "walk.npz"
-    save_motion(path, gen.generate_motion("walk", seconds=1.0, seed=0))
+    save_motion(path, generate_motion("walk", seconds=1.0, seed=0))
     return path
 
 

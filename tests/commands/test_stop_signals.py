@@ -55,13 +55,13 @@ def _left(sid: int, within_s: float = 3.0) -> list[str]:
 
 def test_physics_batch_stops_on_sigterm_and_resumes(tmp_path):
     from poseaug_stream.augment.physics.executors import is_optimized
+    from poseaug_stream.data.generated import generate_motion
 
-    gen = pytest.importorskip("poseaug_stream.data.generated", reason="motion generator not present")
     inputs = []
     for k in range(16):
         path = tmp_path / "in" / f"walk{k}.npz"
         path.parent.mkdir(exist_ok=True)
-        save_motion(path, gen.generate_motion("walk", seconds=5.0, seed=k))
+        save_motion(path, generate_motion("walk", seconds=5.0, seed=k))
         inputs.append(str(path))
     out = tmp_path / "out"
     argv = ["physics", "batch", *inputs, "-o", str(out), "--workers", "2", "--no-progress"]

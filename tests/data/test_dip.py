@@ -15,6 +15,7 @@ from poseaug_stream.data.dip import (
 )
 from poseaug_stream.data.importers import import_motion
 from poseaug_stream.errors import InputError
+from poseaug_stream.imu.sites import site_names
 from tests.mocks.fake_datasets import fake_dip_arrays, write_dip_tree, write_fake_dip
 
 
@@ -25,8 +26,7 @@ def test_sensor_table_matches_transpose_mask():
 
 
 def test_sites_agree_with_the_imu_site_table():
-    sites = pytest.importorskip("poseaug_stream.imu.sites", reason="imu site table not in this tree")
-    assert SITES == sites.site_names()
+    assert SITES == site_names()
 
 
 def test_read_dip(tmp_path):

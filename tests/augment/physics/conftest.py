@@ -42,5 +42,6 @@ def body():
 
 @pytest.fixture(scope="session")
 def generate():
-    gen = pytest.importorskip("poseaug_stream.data.generated", reason="motion generator not present")
-    return gen.generate_motion
+    from poseaug_stream.data.generated import generate_motion
+
+    return generate_motion

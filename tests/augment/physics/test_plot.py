@@ -17,14 +17,13 @@ from poseaug_stream.augment.physics.plot import (
     plot_forces,
     vertical_support,
 )
+from poseaug_stream.data.generated import generate_motion
 from poseaug_stream.errors import InputError
-
-generated = pytest.importorskip("poseaug_stream.data.generated", reason="motion generator not present")
 
 
 @pytest.fixture(scope="module")
 def walk():
-    return optimize_motion(generated.generate_motion("walk", seconds=2.0, seed=0)).motion
+    return optimize_motion(generate_motion("walk", seconds=2.0, seed=0)).motion
 
 
 def _legend_texts(ax) -> list[str]:
