@@ -41,7 +41,7 @@ def run_demo(out_dir: str | Path, kinds: list[str], seconds: float = 10.0, seed:
     from poseaug_stream.data.motion import save_motion
     from poseaug_stream.imu.noise import NoiseConfig, add_imu_noise
     from poseaug_stream.imu.plot import plot_imu
-    from poseaug_stream.imu.record import save_imu
+    from poseaug_stream.data.imu_sequence import save_imu
     from poseaug_stream.imu.synth import synthesize_imu
 
     out = Path(out_dir)

@@ -37,7 +37,7 @@ def good(tmp_path_factory) -> h.GoodFiles:
     from poseaug_stream.augment.vae import MotionVAE, VAEConfig, save_vae
     from poseaug_stream.data.bvh import write_bvh
     from poseaug_stream.data.motion import save_motion
-    from poseaug_stream.imu.record import save_imu
+    from poseaug_stream.data.imu_sequence import save_imu
     from poseaug_stream.imu.synth import synthesize_imu
     from poseaug_stream.mocap.model import TransPoseConfig, TransPoseNet, save_model
     from poseaug_stream.mocap.onnx_export import export_onnx

@@ -58,7 +58,7 @@ def register(groups) -> None:
 def _synth(args: argparse.Namespace) -> int:
     from poseaug_stream.data.motion import load_motion
     from poseaug_stream.imu.noise import add_imu_noise
-    from poseaug_stream.imu.record import save_imu
+    from poseaug_stream.data.imu_sequence import save_imu
     from poseaug_stream.imu.synth import synthesize_imu
 
     from poseaug_stream.imu.calibration_lead import LeadConfig, random_mounting, synthesize_with_calibration_lead
@@ -86,7 +86,7 @@ def _synth(args: argparse.Namespace) -> int:
 def _import_dot(args: argparse.Namespace) -> int:
     from poseaug_stream.errors import InputError
     from poseaug_stream.imu.movella_dot import dot_to_imu, read_dot_csv
-    from poseaug_stream.imu.record import save_imu
+    from poseaug_stream.data.imu_sequence import save_imu
 
     recordings = {}
     for item in args.sensor:
@@ -109,7 +109,7 @@ def _import_dot(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     from poseaug_stream.imu.plot import plot_imu
-    from poseaug_stream.imu.record import load_imu
+    from poseaug_stream.data.imu_sequence import load_imu
 
     plot_imu(load_imu(args.imu), args.output)
     print(f"wrote {args.output}")

@@ -141,7 +141,7 @@ def _vectors(args: argparse.Namespace) -> int:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    from poseaug_stream.imu.record import load_imu
+    from poseaug_stream.data.imu_sequence import load_imu
     from poseaug_stream.stream.protocol import encode_imu_sequence
     from poseaug_stream.stream.protocol.recording import recording_from_imu_sequence, save_recording
     from poseaug_stream.utils.atomic import atomic_write_bytes

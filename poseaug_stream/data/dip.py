@@ -40,7 +40,7 @@ from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.data.resample import slerp_matrices
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.utils.safe_pickle import safe_load_pickle
 

@@ -18,7 +18,7 @@ import numpy as np
 from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 
 
 def _check_fps(fps: float, source: str) -> float:

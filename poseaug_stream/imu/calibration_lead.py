@@ -19,7 +19,7 @@ that in front of the clip, on the same body (its skeleton, gender, floor height)
 Sensor orientations, accelerations and gyro come from :func:`~poseaug_stream.imu.synth.synthesize_imu`
 over the whole sequence with the caller's mountings (so the lead has the same sensor-to-bone
 offsets the calibration must recover), and the caller's noise goes over all of it. The segments
-are stored in the IMU file (:attr:`~poseaug_stream.imu.record.ImuSequence.segments`) so that
+are stored in the IMU file (:attr:`~poseaug_stream.data.imu_sequence.ImuSequence.segments`) so that
 evaluation skips the lead.
 
 Timing: the flow's step 1 ends 6 s after the first sample the host sees, step 2 captures from
@@ -38,7 +38,7 @@ from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_axis_a
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.frames import global_free_acc_to_sensor_specific_force, orientation_to_gyro
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 
 # SMPL-24 joints the lead moves: the shoulders lower the arms; the feet set the floor height.
 _LEFT_SHOULDER, _RIGHT_SHOULDER = 16, 17

@@ -38,7 +38,7 @@ import numpy as np
 
 from poseaug_stream.body.rotations import quat_wxyz_to_matrix
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.sites import site_names
 from poseaug_stream.utils.input_files import read_input_text
 

@@ -28,7 +28,7 @@ from poseaug_stream.imu.frames import (
     global_free_acc_to_sensor_specific_force,
     sensor_specific_force_to_global_free_acc,
 )
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 
 G0 = 9.80665  # datasheets quote mg and ug in standard gravity
 _DEG = math.pi / 180.0

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from poseaug_stream.body.rotations import matrix_to_euler
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.utils.atomic import atomic_path
 
 _AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")

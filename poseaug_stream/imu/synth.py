@@ -17,7 +17,7 @@ import numpy as np
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.frames import global_free_acc_to_sensor_specific_force, orientation_to_gyro
-from poseaug_stream.imu.record import ACC_FRAMES, ImuSequence
+from poseaug_stream.data.imu_sequence import ACC_FRAMES, ImuSequence
 from poseaug_stream.imu.sites import ImuSite, load_sites
 
 log = logging.getLogger(__name__)

@@ -17,7 +17,7 @@ import numpy as np
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.frames import sensor_specific_force_to_global_free_acc
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.sites import site_names
 
 if TYPE_CHECKING:

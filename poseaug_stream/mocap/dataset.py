@@ -33,7 +33,7 @@ import numpy as np
 from poseaug_stream.data.motion import MotionSequence, load_motion
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.noise import NoiseConfig, add_imu_noise
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.sites import site_names
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.imu.transpose_input import transpose_input

@@ -14,7 +14,7 @@ import pytest
 
 from poseaug_stream import cli
 from poseaug_stream.data.motion import save_motion
-from poseaug_stream.imu.record import load_imu
+from poseaug_stream.data.imu_sequence import load_imu
 from tests.imu.helpers import waving_motion
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from poseaug_stream.cli import main
-from poseaug_stream.imu.record import load_imu, save_imu
+from poseaug_stream.data.imu_sequence import load_imu, save_imu
 from poseaug_stream.stream.calibration import angle_deg, load_calibration
 from poseaug_stream.stream.sinks.recorder import load_stream_recording
 from tests.stream.live_helpers import walk_imu

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from poseaug_stream.cli import main
-from poseaug_stream.imu.record import save_imu
+from poseaug_stream.data.imu_sequence import save_imu
 from tests.stream.live_helpers import walk_imu
 
 REPO = Path(__file__).resolve().parents[2]

@@ -10,7 +10,7 @@ from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.data.resample import resample_imu, resample_motion, resample_times, slerp_matrices
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 
 AXIS_ROOT = np.array([0.0, 1.0, 0.0])
 AXIS_KNEE = np.array([1.0, 0.0, 0.0])

@@ -10,7 +10,7 @@ from poseaug_stream.errors import InputError
 from poseaug_stream.imu.calibration_lead import (LeadConfig, lead_motion, random_mounting,
                                                  synthesize_with_calibration_lead)
 from poseaug_stream.imu.noise import add_imu_noise
-from poseaug_stream.imu.record import ImuSequence, load_imu, save_imu
+from poseaug_stream.data.imu_sequence import ImuSequence, load_imu, save_imu
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.stream.calibration import CalibrationFlow, angle_deg
 

@@ -11,7 +11,7 @@ from poseaug_stream.errors import InputError
 from poseaug_stream.imu.calibration_lead import LeadConfig, random_mounting, synthesize_with_calibration_lead
 from poseaug_stream.imu.frames import global_free_acc_to_sensor_specific_force
 from poseaug_stream.imu.movella_dot import R_YUP_FROM_ENU, WRAP, dot_to_imu, read_dot_csv
-from poseaug_stream.imu.record import load_imu
+from poseaug_stream.data.imu_sequence import load_imu
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.stream.calibration import CalibrationFlow, angle_deg, yaw_matrix
 from tests.mocks.movella_dot import COLUMN_ROW, dot_csv_text, imu_to_enu, write_dot_csv

@@ -7,7 +7,7 @@ import pytest
 from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from poseaug_stream.errors import InputError
 from poseaug_stream.imu.noise import NoiseConfig, add_imu_noise, noise_preset
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.synth import synthesize_imu
 
 from .helpers import waving_motion

@@ -4,7 +4,7 @@ import torch
 
 from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.imu.transpose_input import imu_transpose_input, transpose_input, transpose_input_torch
 

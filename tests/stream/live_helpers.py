@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from poseaug_stream.data.motion import MotionSequence
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.synth import synthesize_imu
 
 

@@ -89,7 +89,7 @@ def test_vectors_check_and_write(tmp_path, capsys):
 
 def test_encode_capture_and_recording(tmp_path, capsys):
     from poseaug_stream.body.rotations import axis_angle_to_matrix
-    from poseaug_stream.imu.record import ImuSequence, save_imu
+    from poseaug_stream.data.imu_sequence import ImuSequence, save_imu
 
     rng = np.random.default_rng(0)
     imu = ImuSequence(ori=axis_angle_to_matrix(rng.normal(size=(50, 6, 3))), acc_m_s2=rng.normal(size=(50, 6, 3)),

@@ -150,7 +150,7 @@ def test_dataclasses_cover_the_schema_fields():
 
 def make_sequence(frame: str = "sensor", t: int = 30):
     from poseaug_stream.body.rotations import axis_angle_to_matrix
-    from poseaug_stream.imu.record import ImuSequence
+    from poseaug_stream.data.imu_sequence import ImuSequence
 
     rng = np.random.default_rng(5)
     ori = axis_angle_to_matrix(rng.normal(scale=1.0, size=(t, 6, 3)))

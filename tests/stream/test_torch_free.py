@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from poseaug_stream.imu.record import save_imu
+from poseaug_stream.data.imu_sequence import save_imu
 from poseaug_stream.stream.inference import DEFAULT_MODEL
 from tests.stream.live_helpers import walk_imu
 

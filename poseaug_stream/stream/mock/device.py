@@ -35,7 +35,7 @@ import numpy as np
 
 from poseaug_stream.body.rotations import matrix_to_quat_wxyz
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.stream.mock.faults import FaultConfig, FaultInjector
 from poseaug_stream.stream.mock.ptylink import publish_link, remove_link
 from poseaug_stream.stream.protocol import framing

@@ -16,7 +16,7 @@ import numpy as np
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.input_files import check_input_file
 from poseaug_stream.imu.frames import global_free_acc_to_sensor_specific_force
-from poseaug_stream.imu.record import ImuSequence, load_imu
+from poseaug_stream.data.imu_sequence import ImuSequence, load_imu
 
 
 def _npz_format(path: Path) -> str:

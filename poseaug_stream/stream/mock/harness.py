@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from poseaug_stream.imu.record import save_imu
+from poseaug_stream.data.imu_sequence import save_imu
 from poseaug_stream.stream.calibration import CalibrationFlow, angle_deg, save_calibration
 from poseaug_stream.stream.mock.faults import FaultConfig
 from poseaug_stream.stream.pipeline import Pipeline, PipelineConfig

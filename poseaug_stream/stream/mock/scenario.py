@@ -20,7 +20,7 @@ from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.imu.frames import sensor_specific_force_to_global_free_acc
 from poseaug_stream.imu.noise import NoiseConfig, add_imu_noise
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.stream.calibration import gravity_specific_force
 

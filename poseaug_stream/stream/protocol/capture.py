@@ -4,7 +4,7 @@
 frames kept, same counters) but processes all frames of equal length at once: delimiters by
 ``np.flatnonzero``, COBS by lock-step code-chain walking, CRC column by column, records by a
 numpy structured view. :func:`encode_imu_raw` is the inverse for IMU samples and is what a mock
-device uses to replay an :class:`~poseaug_stream.imu.record.ImuSequence` (``frame="sensor"``).
+device uses to replay an :class:`~poseaug_stream.data.imu_sequence.ImuSequence` (``frame="sensor"``).
 Quaternions are wxyz, accelerations sensor-frame specific force in m/s^2, times in microseconds.
 """
 
@@ -80,14 +80,14 @@ class ImuCapture:
                          status=self.status[i], time_us=int(self.time_us[i]))
 
     def to_imu_sequence(self, fps: float | None = None, name: str = "", source: str = ""):
-        """An :class:`~poseaug_stream.imu.record.ImuSequence` with ``frame="sensor"``.
+        """An :class:`~poseaug_stream.data.imu_sequence.ImuSequence` with ``frame="sensor"``.
 
         Orientation matrices come from the (renormalised) quaternions; a zero quaternion (a sensor
         that sent nothing usable) becomes the identity with a logged warning. ``timestamps_s`` are
         the unwrapped device times from the first frame; ``fps`` defaults to :attr:`rate_hz`.
         """
         from poseaug_stream.body.rotations import quat_wxyz_to_matrix
-        from poseaug_stream.imu.record import ImuSequence
+        from poseaug_stream.data.imu_sequence import ImuSequence
 
         if self.num_frames == 0:
             raise InputError(source or None, "frames", "the capture holds no IMU samples")

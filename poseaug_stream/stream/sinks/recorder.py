@@ -163,7 +163,7 @@ class StreamRecording:
         """The IMU as received: an ImuSequence with ``frame="sensor"`` (inertial-frame
         orientations, sensor-frame specific force), timestamps from the device clock."""
         from poseaug_stream.body.rotations import quat_wxyz_to_matrix
-        from poseaug_stream.imu.record import ImuSequence
+        from poseaug_stream.data.imu_sequence import ImuSequence
 
         keep = np.ones(self.num_frames, bool) if include_filled else ~self.frames["filled"]
         if not keep.any():

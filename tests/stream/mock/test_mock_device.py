@@ -173,7 +173,7 @@ def test_c_virtual_device_is_a_second_independent_writer(tmp_path):
 
 def test_load_replay_accepts_every_imu_file(tmp_path):
     from poseaug_stream.imu.frames import sensor_specific_force_to_global_free_acc
-    from poseaug_stream.imu.record import ImuSequence, save_imu
+    from poseaug_stream.data.imu_sequence import ImuSequence, save_imu
     from poseaug_stream.stream.protocol.recording import recording_from_imu_sequence, save_recording
 
     imu = walk_imu(1.0)

@@ -119,7 +119,7 @@ def test_kill_mid_recording_leaves_a_valid_file(tmp_path, merge_budget):
 def test_sigkill_of_poseaug_stream_record_leaves_the_frames_in_out_npz(tmp_path):
     """The user's path: 'poseaug stream --record out.npz' killed with SIGKILL; out.npz (np.load,
     nothing else) holds every frame but those of the last 1-s interval."""
-    from poseaug_stream.imu.record import save_imu
+    from poseaug_stream.data.imu_sequence import save_imu
 
     save_imu(tmp_path / "imu.npz", walk_imu(30.0))
     out = tmp_path / "out.npz"

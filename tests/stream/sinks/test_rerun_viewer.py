@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from poseaug_stream.cli import main
-from poseaug_stream.imu.record import save_imu
+from poseaug_stream.data.imu_sequence import save_imu
 from poseaug_stream.stream.pipeline import Pipeline
 from poseaug_stream.stream.sinks import RerunSink
 from poseaug_stream.stream.sinks.rerun_viewer import (ViewerError, check_viewer, find_viewer, has_display,

@@ -15,7 +15,7 @@ import logging
 import time
 from pathlib import Path
 
-from poseaug_stream.imu.record import ImuSequence
+from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.stream.protocol.capture import encode_imu_sequence
 from poseaug_stream.stream.protocol.decoder import StreamDecoder
 from poseaug_stream.stream.protocol.messages import DeviceInfo, ImuSample, MalformedFrame, site_name

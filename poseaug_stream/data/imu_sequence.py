@@ -13,6 +13,10 @@ optional named frame ranges ``segment_names`` (K,) / ``segment_frames`` (K, 2) [
 The segments in :data:`CALIBRATION_LEAD_SEGMENTS` ("align", "tpose", "to_motion": what
 ``poseaug imu synth --calibration-lead`` prepends for the live calibration) are not motion:
 evaluation skips them (:attr:`ImuSequence.motion_start`, :meth:`ImuSequence.without_calibration_lead`).
+
+The record sits in ``data/``, the bottom layer, next to :class:`~poseaug_stream.data.motion.MotionSequence`:
+dataset readers (``data/dip.py``) and ``data/resample.py`` build IMU sequences, and ``imu/`` (synthesis,
+noise) builds on ``data/``, never the reverse (``tests/data/test_layering.py``).
 """
 
 from __future__ import annotations
