@@ -137,9 +137,9 @@ def live_figure(report: dict, collect, session):
     from matplotlib.figure import Figure
     from matplotlib.transforms import blended_transform_factory
 
+    from poseaug_stream.body.joint_sets import SIP_JOINTS
     from poseaug_stream.body.kinematics import local_to_global
-    from poseaug_stream.mocap.evaluate import rotation_angle_between
-    from poseaug_stream.mocap.joint_sets import SIP_JOINTS
+    from poseaug_stream.body.rotations import angle_between
 
     sip = list(SIP_JOINTS)
     idx = np.array(collect.index)
@@ -148,7 +148,7 @@ def live_figure(report: dict, collect, session):
     truth = local_to_global(session.truth_local[idx[ok]])
 
     def sip_err(local):
-        return np.degrees(rotation_angle_between(local_to_global(local)[:, sip], truth[:, sip])).mean(-1)
+        return np.degrees(angle_between(local_to_global(local)[:, sip], truth[:, sip])).mean(-1)
 
     fig = Figure(figsize=(10, 8.2), layout="constrained")
     FigureCanvasAgg(fig)

@@ -37,7 +37,7 @@ from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.imu.sites import site_names
 from poseaug_stream.imu.synth import synthesize_imu
 from poseaug_stream.imu.transpose_input import transpose_input
-from poseaug_stream.mocap.joint_sets import FOOT_JOINTS, LEAF_JOINTS, REDUCED_JOINTS
+from poseaug_stream.body.joint_sets import FOOT_JOINTS, LEAF_JOINTS, REDUCED_JOINTS
 from poseaug_stream.utils.atomic import atomic_savez
 
 log = logging.getLogger(__name__)

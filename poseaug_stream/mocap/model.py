@@ -50,7 +50,7 @@ from torch.nn import functional as F
 from poseaug_stream.body.rotations_torch import rot6d_to_matrix
 from poseaug_stream.body.skeleton import PARENTS, load_skeleton
 from poseaug_stream.imu.transpose_input import INPUT_SIZE
-from poseaug_stream.mocap.joint_sets import FOOT_JOINTS, NUM_REDUCED, REDUCED_JOINTS
+from poseaug_stream.body.joint_sets import FOOT_JOINTS, NUM_REDUCED, REDUCED_JOINTS
 # The architecture's records are torch-free (the live runtime reads them); re-exported here.
 from poseaug_stream.stream.transpose_config import (  # noqa: F401
     MAX_HIDDEN, MAX_LAYERS, STAGE_NAMES, STAGES, VARIANTS, StageSpec, TransPoseConfig,

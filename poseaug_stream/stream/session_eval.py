@@ -7,7 +7,7 @@ from the same first frame, on the same noisy sensor data with the *true* calibra
 wire (no quantisation, no drops): what the model achieves on that data. The difference is what
 the live path (protocol, pty, calibration estimate, gap filling) adds. It also re-runs the
 model on exactly the inputs the live path fed it: that must reproduce the live poses.
-Metrics: :func:`poseaug_stream.mocap.evaluate.sequence_errors` (SIP, angular, positional).
+Metrics: :func:`poseaug_stream.body.metrics.sequence_errors` (SIP, angular, positional).
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ class LiveCollector:
     device clock, which the mock device starts at 0), the pose, the model input, filled."""
 
     def __init__(self, truth_local: np.ndarray, fps: float):
-        from poseaug_stream.mocap.evaluate import rotation_angle_between
-        from poseaug_stream.mocap.joint_sets import SIP_JOINTS
+        from poseaug_stream.body.joint_sets import SIP_JOINTS
+        from poseaug_stream.body.rotations import angle_between
 
-        self._angle, self._sip = rotation_angle_between, list(SIP_JOINTS)  # imported now, not on a live frame
+        self._angle, self._sip = angle_between, list(SIP_JOINTS)  # imported now, not on a live frame
         self.truth_global = local_to_global(np.asarray(truth_local, np.float64))
         self.fps = float(fps)
         self.index: list[int] = []
@@ -60,7 +60,7 @@ class LiveCollector:
 
 def live_vs_offline(session, collector: LiveCollector, estimator) -> dict:
     """Per clip and mean: live and offline errors, and the replay parity (see the module)."""
-    from poseaug_stream.mocap.evaluate import sequence_errors
+    from poseaug_stream.body.metrics import sequence_errors
 
     if not collector.index:
         return {"per_clip": {}, "mean": {}, "first_live_frame": None, "replay_max_abs_diff": None}

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from poseaug_stream.imu.transpose_input import INPUT_SIZE
-from poseaug_stream.mocap.joint_sets import NUM_FULL, NUM_LEAF, NUM_REDUCED
+from poseaug_stream.body.joint_sets import NUM_FULL, NUM_LEAF, NUM_REDUCED
 
 VARIANTS = ("online", "offline")
 # Sizes a config may claim: 16x the paper's largest hidden size (an LSTM stage of 4096 is

@@ -9,7 +9,7 @@ import torch
 from poseaug_stream.body.kinematics_torch import forward_kinematics
 from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.joint_sets import IGNORED_JOINTS, REDUCED_JOINTS
+from poseaug_stream.body.joint_sets import IGNORED_JOINTS, REDUCED_JOINTS
 from poseaug_stream.mocap.model import (
     STAGES, TransPoseConfig, TransPoseNet, feet_positions, initial_state, load_model, predict_sequence,
     reduced_to_local, save_model, step,

@@ -7,8 +7,9 @@ import json
 import pytest
 import torch
 
+from poseaug_stream.body.metrics import METRIC_KEYS
 from poseaug_stream.cli import main
-from poseaug_stream.mocap.evaluate import METRIC_KEYS, evaluate_dataset
+from poseaug_stream.mocap.evaluate import evaluate_dataset
 from poseaug_stream.mocap.model import TransPoseConfig, TransPoseNet
 from poseaug_stream.mocap.onnx_export import export_onnx
 from poseaug_stream.mocap.predictors import OnnxPredictor, TorchPredictor, as_predictor

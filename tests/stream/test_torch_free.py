@@ -102,7 +102,7 @@ def test_replay_and_live_scoring_without_torch(tmp_path):
     scoring = _NO_TORCH + """
 import numpy as np
 from poseaug_stream.stream.session_eval import LiveCollector
-from poseaug_stream.mocap.evaluate import sequence_errors
+from poseaug_stream.body.metrics import sequence_errors
 truth = np.tile(np.eye(3), (5, 24, 1, 1))
 LiveCollector(truth, 60.0)
 e = sequence_errors(truth, truth)
