@@ -123,7 +123,13 @@ def orthonormalize(m: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(m: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (...) rotation angle in radians, in [0, pi] (stable near 0 and pi)."""
+    """(..., 3, 3) -> (...) rotation angle in radians, in [0, pi], in the input's float dtype.
+
+    The one rotation-angle helper of the package. ``atan2(sin, cos)`` with ``sin`` from the
+    skew-symmetric part and ``cos`` from the trace: accurate to rounding at every angle, where
+    ``arccos((trace - 1) / 2)`` loses half the digits near 0 and pi (at 1e-7 rad it is off by
+    ~1e-9, and it reads 0 below ~1e-8).
+    """
     m = np.asarray(m)
     cos = (np.trace(m, axis1=-2, axis2=-1) - 1.0) / 2.0
     skew = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1)
@@ -132,5 +138,6 @@ def rotation_angle(m: np.ndarray) -> np.ndarray:
 
 
 def angle_between(m1: np.ndarray, m2: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) x2 -> (...) angle in radians of ``m1^T m2``."""
+    """(..., 3, 3) x2 -> (...) angle in radians of ``m1^T m2``, the rotation taking ``m1`` to
+    ``m2`` (:func:`rotation_angle`: pass float64 for float64 accuracy)."""
     return rotation_angle(np.swapaxes(m1, -1, -2) @ m2)

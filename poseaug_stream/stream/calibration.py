@@ -43,7 +43,7 @@ from typing import Callable
 
 import numpy as np
 
-from poseaug_stream.body.rotations import quat_wxyz_to_matrix
+from poseaug_stream.body.rotations import angle_between, quat_wxyz_to_matrix
 from poseaug_stream.errors import InputError, PoseaugError
 from poseaug_stream.imu.frames import GRAVITY_M_S2, sensor_specific_force_to_global_free_acc
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES
@@ -127,10 +127,8 @@ def heading_of(rot: np.ndarray) -> float:
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) x2 -> (...) angle of ``a^T b`` in degrees."""
-    m = np.swapaxes(np.asarray(a, np.float64), -1, -2) @ np.asarray(b, np.float64)
-    cos = np.clip((np.trace(m, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    return np.degrees(np.arccos(cos))
+    """(..., 3, 3) x2 -> (...) angle of ``a^T b`` in degrees, in float64 (:func:`angle_between`)."""
+    return np.degrees(angle_between(np.asarray(a, np.float64), np.asarray(b, np.float64)))
 
 
 # --------------------------------------------------------------------------------- the maths

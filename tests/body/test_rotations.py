@@ -103,3 +103,28 @@ def test_bad_shapes_raise():
         R.axis_angle_to_matrix(np.zeros((4, 2)))
     with pytest.raises(ValueError):
         R.rot6d_to_matrix(np.zeros((4, 5)))
+
+
+@pytest.mark.parametrize("angle", [1e-7, 3e-9, 0.3, np.pi / 2, np.pi - 1e-7, np.pi - 3e-9, np.pi])
+def test_rotation_angle_is_accurate_near_zero_and_pi(angle, rng):
+    """Against the angle each rotation was built with (float64 Rodrigues, naive reference) to 1e-9,
+    on random axes and as the angle between two random rotations; the arccos of the trace misses
+    by ~1e-9 at 1e-7 rad and reads 0 at 3e-9, which is why it is not used."""
+    axes = rng.normal(size=(6, 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    m = naive_rodrigues(axes * angle)
+    np.testing.assert_allclose(R.rotation_angle(m), angle, rtol=0, atol=1e-9)
+    base = R.axis_angle_to_matrix(rng.normal(size=(6, 3)))
+    np.testing.assert_allclose(R.angle_between(base, base @ m), angle, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(R.angle_between(base @ m, base), angle, rtol=0, atol=1e-9)
+    if angle == 3e-9:
+        assert np.arccos(np.clip((np.trace(m, axis1=-2, axis2=-1) - 1) / 2, -1, 1)).max() == 0.0
+
+
+def test_rotation_angle_keeps_float32_and_batch_shape(rng):
+    aa = rng.normal(0, 0.5, (4, 5, 3))  # angles below pi, so the angle is the vector's norm
+    m = R.axis_angle_to_matrix(aa).astype(np.float32)
+    out = R.rotation_angle(m)
+    assert out.dtype == np.float32 and out.shape == (4, 5)
+    np.testing.assert_allclose(out, np.linalg.norm(aa, axis=-1), atol=1e-5)
+    assert R.angle_between(np.eye(3), np.eye(3)).shape == ()

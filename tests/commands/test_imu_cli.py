@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from poseaug_stream import cli
+from poseaug_stream.body.rotations import rotation_angle
 from poseaug_stream.data.motion import save_motion
 from poseaug_stream.data.imu_sequence import load_imu
 from tests.imu.helpers import waving_motion
@@ -95,7 +96,7 @@ def test_calibration_lead_defaults_and_mounting(main, motion_file, tmp_path):
                  "--mounting-deg", "30", "--seed", "2"]) == 0
     strapped = load_imu(out)
     assert strapped.num_frames == 90 and strapped.segments == ()
-    ang = np.degrees(np.arccos(np.clip((np.trace(strapped.mounting, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    ang = np.degrees(rotation_angle(strapped.mounting))
     assert ang.min() >= 9.0 - 1e-9 and ang.max() <= 30.0 + 1e-9  # 30-100 % of 30 deg
     assert main(["imu", "synth", str(motion_file), "-o", str(out), "--calibration-lead"]) == 0
     assert load_imu(out).frame == "global" and load_imu(out).motion_start == 1050
