@@ -37,7 +37,7 @@ def test_rvc_frame_decoding_and_chunking():
     data = b"\x01\xaa\x02" + b"".join(frames)  # junk, including a lone 0xAA, before the first header
     dec = Bno08xRvcDecoder(site_id=4)
     out = dec.feed(data)
-    assert len(out) == 5 and dec.stats.bytes_skipped == 3 and dec.stats.checksum_errors == 0
+    assert len(out) == 5 and dec.stats.bytes_discarded == 3 and dec.stats.crc_errors == 0
     s = out[0]
     assert s.site_ids.tolist() == [4] and s.gyro_rad_s is None and s.status.tolist() == [STATUS_VALID]
     assert np.allclose(s.quat_wxyz[0], euler_zyx_deg_to_quat_wxyz(30.0, -20.0, 70.0))
@@ -56,7 +56,7 @@ def test_rvc_checksum_errors_and_index_gaps():
     dec = Bno08xRvcDecoder()
     out = dec.feed(good[0] + good[1] + bytes(bad) + good[2] + good[3] + good[4])
     assert [s.seq for s in out] == [0, 1, 4, 5, 7]
-    assert dec.stats.checksum_errors == 1 and dec.stats.dropped_frames == 3
+    assert dec.stats.crc_errors == 1 and dec.stats.dropped_frames == 3
     assert out[-1].time_us == 70000
 
 
@@ -75,7 +75,7 @@ def test_witmotion_euler_sample():
             + wit_packet(0x53, (16384, -8192, 4096, 0)))    # roll 90, pitch -45, yaw 22.5
     dec = WitMotionDecoder(site_id=5, rate_hz=200.0)
     out = dec.feed(b"\x55\x00" + data)  # a false header before the packets
-    assert len(out) == 1 and dec.stats.checksum_errors == 1 and dec.stats.packets == 4
+    assert len(out) == 1 and dec.stats.crc_errors == 1 and dec.stats.frames_seen - dec.stats.crc_errors == 4
     s = out[0]
     assert np.allclose(s.acc_m_s2[0], np.array([2048, -1024, 32767]) / 32768 * 16 * G)
     assert np.allclose(s.gyro_rad_s[0], np.radians([1000.0, 0.0, -1000.0]))

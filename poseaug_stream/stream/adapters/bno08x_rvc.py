@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.stream.adapters.common import (STANDARD_GRAVITY_M_S2, AdapterStats, euler_zyx_deg_to_quat_wxyz,
+from poseaug_stream.stream.adapters.common import (STANDARD_GRAVITY_M_S2, euler_zyx_deg_to_quat_wxyz,
                                                    gravity_in_sensor_m_s2)
-from poseaug_stream.stream.protocol.messages import STATUS_VALID, ImuSample
+from poseaug_stream.stream.protocol.base import Decoder
+from poseaug_stream.stream.protocol.messages import STATUS_VALID, ImuSample, MsgType
+from poseaug_stream.stream.protocol.stats import DecoderStats
 
 RVC_FRAME_LEN = 19
 RVC_HEADER = b"\xaa\xaa"
@@ -25,18 +27,27 @@ RVC_DEG_PER_LSB = 0.01
 RVC_G_PER_LSB = 0.001
 
 
-class Bno08xRvcDecoder:
+class Bno08xRvcDecoder(Decoder):
     """``feed(bytes) -> list[ImuSample]`` (one sensor per sample, at ``site_id``). Never raises.
 
     ``seq`` follows the sensor's 8-bit frame index (gaps counted in ``stats.dropped_frames``);
     ``timestamp_us``/``time_us`` are frame count * 1e6 / ``rate_hz`` (RVC sends no clock).
+    Counters: every 19-byte candidate after a header is one ``frames_seen``; a bad checksum is
+    one ``crc_errors`` (and ``resyncs``); bytes skipped are ``bytes_discarded``.
     """
 
     def __init__(self, site_id: int = 0, acc_includes_gravity: bool = True, rate_hz: float = RVC_RATE_HZ):
         self.site_id = int(site_id)
         self.acc_includes_gravity = acc_includes_gravity
         self.rate_hz = float(rate_hz)
-        self.stats = AdapterStats()
+        self.stats = DecoderStats()
+        self.reset()
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._buf)
+
+    def reset(self) -> None:
         self._buf = bytearray()
         self._last_index: int | None = None
         self._count = 0
@@ -52,26 +63,29 @@ class Bno08xRvcDecoder:
             if j < 0:
                 # keep a trailing 0xAA: it may be the first header byte of the next frame
                 end = len(buf) - 1 if buf[-1:] == b"\xaa" else len(buf)
-                self.stats.bytes_skipped += max(0, end - i)
+                self.stats.bytes_discarded += max(0, end - i)
                 i = max(i, end)
                 break
             if len(buf) - j < RVC_FRAME_LEN:
-                self.stats.bytes_skipped += j - i
+                self.stats.bytes_discarded += j - i
                 i = j
                 break
             frame = bytes(buf[j:j + RVC_FRAME_LEN])
+            self.stats.frames_seen += 1
             if sum(frame[2:18]) & 0xFF != frame[18]:
                 # a false header inside data, or a corrupted frame: search again one byte on
-                self.stats.checksum_errors += 1
-                self.stats.bytes_skipped += j - i + 1
+                self.stats.crc_errors += 1
+                self.stats.resyncs += 1
+                self.stats.bytes_discarded += j - i + 1
                 i = j + 1
                 continue
-            self.stats.bytes_skipped += j - i
-            self.stats.packets += 1
+            self.stats.bytes_discarded += j - i
             out.append(self._sample(frame))
             i = j + RVC_FRAME_LEN
         del buf[:i]
-        self.stats.samples += len(out)
+        if out:
+            self.stats.frames += len(out)
+            self.stats.count_type(MsgType.IMU_SAMPLE, len(out))
         return out
 
     def _sample(self, frame: bytes) -> ImuSample:

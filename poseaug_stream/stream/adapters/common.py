@@ -1,32 +1,12 @@
-"""Shared parts of the commodity-sensor adapters: counters and the Euler convention."""
+"""Shared parts of the commodity-sensor adapters: gravity and the Euler convention."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
 STANDARD_GRAVITY_M_S2 = 9.80665
-
-
-@dataclass
-class AdapterStats:
-    """Counters of an adapter: ``packets`` with a good checksum, ``samples`` yielded,
-    ``checksum_errors``, ``bytes_skipped`` while searching for a header, ``dropped_frames``
-    (from the sensor's frame counter, where it has one), ``incomplete`` (an orientation packet
-    without the acceleration packet it needs)."""
-
-    bytes_in: int = 0
-    packets: int = 0
-    samples: int = 0
-    checksum_errors: int = 0
-    bytes_skipped: int = 0
-    dropped_frames: int = 0
-    incomplete: int = 0
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def euler_zyx_deg_to_quat_wxyz(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.stream.adapters.common import STANDARD_GRAVITY_M_S2, AdapterStats, euler_zyx_deg_to_quat_wxyz
-from poseaug_stream.stream.protocol.messages import STATUS_ACC_CLIPPED, STATUS_GYRO_CLIPPED, STATUS_VALID, ImuSample
+from poseaug_stream.stream.adapters.common import STANDARD_GRAVITY_M_S2, euler_zyx_deg_to_quat_wxyz
+from poseaug_stream.stream.protocol.base import Decoder
+from poseaug_stream.stream.protocol.messages import (STATUS_ACC_CLIPPED, STATUS_GYRO_CLIPPED, STATUS_VALID, ImuSample,
+                                                     MsgType)
+from poseaug_stream.stream.protocol.stats import DecoderStats
 
 WIT_PACKET_LEN = 11
 WIT_HEADER = 0x55
@@ -22,11 +25,13 @@ WIT_TIME, WIT_ACC, WIT_GYRO, WIT_ANGLE, WIT_QUAT = 0x50, 0x51, 0x52, 0x53, 0x59
 ORIENTATIONS = ("euler", "quaternion")
 
 
-class WitMotionDecoder:
+class WitMotionDecoder(Decoder):
     """``feed(bytes) -> list[ImuSample]`` (one sensor per sample, at ``site_id``). Never raises.
 
     Times: from the 0x50 time packet (time of day, ms resolution) when the sensor sends it,
     else ``sample index * 1e6 / rate_hz``. Saturated raw values set the ``*_clipped`` bits.
+    Counters: every 11-byte candidate after a header is one ``frames_seen``; a bad checksum is
+    one ``crc_errors`` (and ``resyncs``); good packets per type in ``packets_by_type``.
     """
 
     def __init__(self, site_id: int = 0, orientation: str = "euler", rate_hz: float = 100.0,
@@ -38,8 +43,15 @@ class WitMotionDecoder:
         self.rate_hz = float(rate_hz)
         self.acc_scale = acc_range_g * STANDARD_GRAVITY_M_S2 / 32768.0
         self.gyro_scale = np.radians(gyro_range_dps) / 32768.0
-        self.stats = AdapterStats()
+        self.stats = DecoderStats()
         self.packets_by_type: dict[int, int] = {}
+        self.reset()
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._buf)
+
+    def reset(self) -> None:
         self._buf = bytearray()
         self._acc: np.ndarray | None = None
         self._gyro: np.ndarray | None = None
@@ -56,28 +68,31 @@ class WitMotionDecoder:
         while True:
             j = buf.find(WIT_HEADER, i)
             if j < 0:
-                self.stats.bytes_skipped += len(buf) - i
+                self.stats.bytes_discarded += len(buf) - i
                 i = len(buf)
                 break
             if len(buf) - j < WIT_PACKET_LEN:
-                self.stats.bytes_skipped += j - i
+                self.stats.bytes_discarded += j - i
                 i = j
                 break
             pkt = bytes(buf[j:j + WIT_PACKET_LEN])
+            self.stats.frames_seen += 1
             if sum(pkt[:10]) & 0xFF != pkt[10]:
-                self.stats.checksum_errors += 1
-                self.stats.bytes_skipped += j - i + 1
+                self.stats.crc_errors += 1
+                self.stats.resyncs += 1
+                self.stats.bytes_discarded += j - i + 1
                 i = j + 1
                 continue
-            self.stats.bytes_skipped += j - i
-            self.stats.packets += 1
+            self.stats.bytes_discarded += j - i
             self.packets_by_type[pkt[1]] = self.packets_by_type.get(pkt[1], 0) + 1
             sample = self._packet(pkt)
             if sample is not None:
                 out.append(sample)
             i = j + WIT_PACKET_LEN
         del buf[:i]
-        self.stats.samples += len(out)
+        if out:
+            self.stats.frames += len(out)
+            self.stats.count_type(MsgType.IMU_SAMPLE, len(out))
         return out
 
     def _packet(self, pkt: bytes) -> ImuSample | None:

@@ -39,10 +39,11 @@ from poseaug_stream.data.imu_sequence import ImuSequence
 from poseaug_stream.stream.mock.faults import FaultConfig, FaultInjector
 from poseaug_stream.stream.mock.ptylink import publish_link, remove_link
 from poseaug_stream.stream.protocol import framing
+from poseaug_stream.stream.protocol.decoder import StreamDecoder
 from poseaug_stream.stream.protocol.messages import (DEVICE_FLAG_HAS_GYRO, DEVICE_FLAG_STREAMING, STATUS_FLAG_STREAMING,
-                                                     STATUS_VALID, Ack, AckResult, Command, DeviceInfo, FrameError,
+                                                     STATUS_VALID, Ack, AckResult, Command, DeviceInfo,
                                                      MsgType, Status, UnknownFrame, encode_message, imu_payload_raw,
-                                                     parse_frame, quantize_imu, sites_to_ids)
+                                                     quantize_imu, sites_to_ids)
 
 log = logging.getLogger(__name__)
 
@@ -130,37 +131,6 @@ class MockDeviceStats:
         return {**asdict(self), "sent": self.generated}
 
 
-class _CommandReader:
-    """Host -> device frames from raw bytes, without sequence tracking (a resent command keeps
-    its seq and must be answered again)."""
-
-    def __init__(self) -> None:
-        self._buf = bytearray()
-        self.errors = 0
-
-    def feed(self, data: bytes) -> list:
-        self._buf += data
-        out = []
-        while True:
-            z = self._buf.find(0)
-            if z < 0:
-                if len(self._buf) > framing.MAX_WIRE_LEN:
-                    self._buf.clear()
-                    self.errors += 1
-                return out
-            chunk = bytes(self._buf[:z])
-            del self._buf[:z + 1]
-            if not chunk:
-                continue
-            raw = framing.cobs_decode(chunk)
-            try:
-                if raw is None:
-                    raise FrameError("cobs", "bad COBS")
-                out.append(parse_frame(raw))
-            except FrameError:
-                self.errors += 1
-
-
 def imu_payloads(imu: ImuSequence, site_ids: np.ndarray) -> list[bytes]:
     """The ``imu_sample`` payload bytes of every frame of a sensor-frame ImuSequence."""
     quat = matrix_to_quat_wxyz(imu.ori)
@@ -197,7 +167,9 @@ class MockDevice:
         self._seq = config.start_seq & 0xFFFF
         self._streaming = not config.boot_idle
         self._attached_at: float | None = None
-        self._reader = _CommandReader()
+        # the protocol's own decoder, without sequence tracking: a resent command keeps its seq
+        # and must be answered again
+        self._reader = StreamDecoder(track_sequence=False)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
@@ -353,7 +325,12 @@ class MockDevice:
             return
         for frame in self._reader.feed(data):
             self._answer(frame)
-        self.stats.bad_commands = self._reader.errors
+        self.stats.bad_commands = self._bad_commands()
+
+    def _bad_commands(self) -> int:
+        """Host frames that did not decode (bad COBS, CRC, length, version or payload)."""
+        st = self._reader.stats
+        return st.crc_errors + st.cobs_errors + st.length_errors + st.version_errors + st.malformed
 
     def _answer(self, frame) -> None:
         self.stats.commands += 1
@@ -494,7 +471,7 @@ class MockDevice:
         return Status(seq=0, timestamp_us=self._clock_us(self._i), battery_mv=3900, battery_pct=80,
                       flags=STATUS_FLAG_STREAMING if self._streaming else 0, uptime_s=uptime, i2c_errors=0,
                       sensor_resets=0, tx_dropped=min(self.stats.tx_dropped, 65535),
-                      rx_crc_errors=min(self._reader.errors, 65535), rx_framing_errors=0)
+                      rx_crc_errors=min(self._bad_commands(), 65535), rx_framing_errors=0)
 
 
 def write_stats(path: str | Path, stats: MockDeviceStats, extra: dict | None = None) -> None:

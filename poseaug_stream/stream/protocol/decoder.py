@@ -10,64 +10,13 @@ rules and yields the same counters on the same bytes.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-
 from poseaug_stream.stream.protocol import framing
-from poseaug_stream.stream.protocol.messages import (Frame, ImuSample, MalformedFrame, MsgType, UnknownFrame,
-                                                     check_frame, decode_payload)
+from poseaug_stream.stream.protocol.base import Decoder
+from poseaug_stream.stream.protocol.messages import (Frame, ImuSample, MalformedFrame, UnknownFrame, check_frame,
+                                                     decode_payload)
+from poseaug_stream.stream.protocol.stats import DecoderStats
 
-_TYPE_NAMES = {int(t): t.name.lower() for t in MsgType}
-
-
-@dataclass
-class DecoderStats:
-    """Counters of a decoder. Byte-level: ``crc_errors``, ``cobs_errors``, ``length_errors``
-    (each discarded chunk is also one ``resyncs``, its bytes in ``bytes_discarded``). Frame-level:
-    ``version_errors`` (other major, dropped), ``malformed`` (payload too short for its type or a
-    field out of its schema range; per ``"message.field"`` in ``malformed_by_field``),
-    ``unknown_type`` (yielded as UnknownFrame). Sequence: ``dropped_frames`` over ``seq_gaps``,
-    ``duplicates`` (dropped), ``out_of_order`` (yielded), ``seq_wraps``, ``timestamp_wraps``.
-
-    ``frames_seen`` counts every frame-sized thing between delimiters (a non-empty run, or a run
-    cut off for being too long); each ends in exactly one of the other outcomes, so always::
-
-        frames_seen == frames + malformed + duplicates + version_errors
-                       + crc_errors + cobs_errors + length_errors
-
-    (``frames`` = yielded messages, UnknownFrame included). ``dropped_frames`` is not a term: it
-    counts sequence numbers that never arrived intact, which includes those lost to CRC errors.
-    """
-
-    bytes_in: int = 0
-    frames_seen: int = 0
-    frames: int = 0
-    frames_by_type: dict[str, int] = field(default_factory=dict)
-    crc_errors: int = 0
-    cobs_errors: int = 0
-    length_errors: int = 0
-    resyncs: int = 0
-    bytes_discarded: int = 0
-    version_errors: int = 0
-    malformed: int = 0
-    malformed_by_field: dict[str, int] = field(default_factory=dict)
-    unknown_type: int = 0
-    dropped_frames: int = 0
-    seq_gaps: int = 0
-    duplicates: int = 0
-    out_of_order: int = 0
-    seq_wraps: int = 0
-    timestamp_wraps: int = 0
-
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    def count_type(self, msg_type: int, n: int = 1) -> None:
-        name = _TYPE_NAMES.get(msg_type, "unknown")
-        self.frames_by_type[name] = self.frames_by_type.get(name, 0) + n
-
-    def count_malformed(self, key: str, n: int = 1) -> None:
-        self.malformed += n
-        self.malformed_by_field[key] = self.malformed_by_field.get(key, 0) + n
+__all__ = ["DecoderStats", "SequenceTracker", "StreamDecoder"]
 
 
 class SequenceTracker:
@@ -110,7 +59,7 @@ class SequenceTracker:
         return self.time_us
 
 
-class StreamDecoder:
+class StreamDecoder(Decoder):
     """``feed(bytes) -> list[Frame]`` for a device -> host (or host -> device) byte stream.
 
     Frames are :class:`ImuSample`, :class:`DeviceInfo`, :class:`Status`, :class:`Ack`,
@@ -121,10 +70,15 @@ class StreamDecoder:
     ``yield_malformed``: also return a :class:`MalformedFrame` for each CRC-valid frame with a
     bad payload (counted in ``malformed`` either way, never in ``frames``), so a consumer that
     tracks sequence numbers itself (the pipeline, across reconnects) sees that its seq arrived.
+
+    ``track_sequence=False``: no sequence bookkeeping at all (``time_us`` = the raw timestamp,
+    duplicates passed on): what a device reading commands wants, since a resent command keeps
+    its seq and must be answered again.
     """
 
-    def __init__(self, yield_malformed: bool = False) -> None:
+    def __init__(self, yield_malformed: bool = False, track_sequence: bool = True) -> None:
         self.yield_malformed = yield_malformed
+        self.track_sequence = track_sequence
         self.stats = DecoderStats()
         self._buf = bytearray()
         self._discarding = False
@@ -207,7 +161,7 @@ class StreamDecoder:
             st.bytes_discarded += len(chunk)
             return
         version, msg_type, seq, ts = header
-        time_us = self._seq.step(seq, ts, st)
+        time_us = self._seq.step(seq, ts, st) if self.track_sequence else ts
         if time_us is None:
             return
         msg = decode_payload(version, msg_type, seq, ts, raw[framing.HEADER_LEN:-framing.CRC_LEN])

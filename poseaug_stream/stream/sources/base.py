@@ -20,11 +20,12 @@ times in seconds of ``time.perf_counter()`` (CLOCK_MONOTONIC on Linux).
 from __future__ import annotations
 
 import abc
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Callable
 
 from poseaug_stream.errors import NotConnectedError
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES, Frame
+from poseaug_stream.stream.protocol.stats import DecoderStats
 
 #: What an ``imu_sample`` carries (PROTOCOL.md section 3.1), stated once for every source.
 FRAME_LAYOUT = ("imu_sample: N sensors x (site_id, status, quat_wxyz sensor-to-inertial Q14, "
@@ -73,13 +74,16 @@ class Arrival:
     link: int = 0
 
 
-@dataclass
-class SourceStats:
-    """Counters of a source, summed over all its connections.
+_DECODER_FIELDS = frozenset(f.name for f in fields(DecoderStats))
 
-    Byte level (from the protocol decoders): ``bytes_in``, ``frames_seen`` (every frame-sized
-    chunk), ``frames`` (valid ones delivered), ``crc_errors``, ``cobs_errors``, ``length_errors``,
-    ``resyncs``, ``malformed``, ``version_errors``, ``duplicates`` (dropped by the decoder),
+
+@dataclass
+class SourceStats(DecoderStats):
+    """Counters of a source, summed over all its connections: the decoder counters of
+    :class:`~poseaug_stream.stream.protocol.stats.DecoderStats` (``bytes_in``, ``frames_seen``,
+    ``frames`` delivered, ``crc_errors``, ``cobs_errors``, ``length_errors``, ``resyncs``,
+    ``malformed``, ``version_errors``, ``duplicates`` dropped by the decoder, ...) and:
+
     ``bad_reports`` (HID), ``torn_frames`` (a partial frame cut off by a lost link),
     ``frames_pending`` (decoded but not yet handed out: a replay stopped early). Link level:
     ``connects`` (successful opens), ``reconnects`` (opens after a lost link), ``disconnects``
@@ -88,16 +92,6 @@ class SourceStats:
     ``commands_sent``, ``command_resends``, ``command_timeouts``, ``acks``.
     """
 
-    bytes_in: int = 0
-    frames_seen: int = 0
-    frames: int = 0
-    crc_errors: int = 0
-    cobs_errors: int = 0
-    length_errors: int = 0
-    resyncs: int = 0
-    malformed: int = 0
-    version_errors: int = 0
-    duplicates: int = 0
     bad_reports: int = 0
     torn_frames: int = 0
     frames_pending: int = 0
@@ -112,16 +106,25 @@ class SourceStats:
     command_timeouts: int = 0
     acks: int = 0
 
-    def as_dict(self) -> dict:
-        return asdict(self)
+    @classmethod
+    def of_decoder(cls, decoder: DecoderStats, **kw) -> "SourceStats":
+        """Source counters starting from a decoder's (copied), plus the fields in ``kw``."""
+        out = cls(**kw)
+        out.add(decoder)
+        return out
 
-    def add(self, other: "SourceStats") -> None:
-        """Add ``other``'s counters to these (used by merged sources)."""
-        for key, value in asdict(other).items():
-            if key == "outages":
+    def add(self, other: DecoderStats) -> None:
+        """Add ``other``'s counters to these: a decoder's, or all of another source's (merged sources)."""
+        DecoderStats.add(self, other)
+        if not isinstance(other, SourceStats):
+            return
+        for f in fields(SourceStats):
+            if f.name in _DECODER_FIELDS:
+                continue
+            if f.name == "outages":
                 self.outages = (self.outages + list(other.outages))[-32:]
             else:
-                setattr(self, key, getattr(self, key) + value)
+                setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
 
 
 class Source(abc.ABC):

@@ -26,8 +26,10 @@ from dataclasses import dataclass, replace
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.adapters import Bno08xRvcDecoder, WitMotionDecoder
+from poseaug_stream.stream.protocol.base import Decoder
 from poseaug_stream.stream.protocol.decoder import StreamDecoder
 from poseaug_stream.stream.protocol.messages import DeviceInfo, MalformedFrame, MsgType, site_name
+from poseaug_stream.stream.protocol.stats import DecoderStats
 from poseaug_stream.stream.sources.base import Arrival, Source, SourceInfo, SourceStats
 from poseaug_stream.stream.sources.commands import CommandChannel
 
@@ -35,8 +37,6 @@ log = logging.getLogger(__name__)
 
 #: Byte protocols a link can carry: ours, or a commodity sensor's (one sensor per link).
 PROTOCOLS = ("poseaug", "bno08x_rvc", "witmotion")
-_DECODER_COUNTERS = ("bytes_in", "frames_seen", "frames", "crc_errors", "cobs_errors", "length_errors", "resyncs",
-                     "malformed", "version_errors", "duplicates")
 
 
 class LinkLost(Exception):
@@ -77,36 +77,15 @@ class ReconnectPolicy:
             raise ValueError("need 0 < initial_s <= max_s, factor >= 1 and connect_timeout_s >= 0")
 
 
-class _AdapterDecoder:
-    """A commodity-sensor adapter behind the StreamDecoder interface (``feed``, ``stats``)."""
-
-    def __init__(self, adapter):
-        self.adapter = adapter
-
-    def feed(self, data: bytes) -> list:
-        return self.adapter.feed(data)
-
-    def counters(self) -> dict[str, int]:
-        s = self.adapter.stats
-        return {"bytes_in": s.bytes_in, "frames": s.samples, "crc_errors": s.checksum_errors}
-
-
-def make_decoder(protocol: str, site_id: int = 0):
+def make_decoder(protocol: str, site_id: int = 0) -> Decoder:
     """A fresh byte decoder for ``protocol`` (see :data:`PROTOCOLS`)."""
     if protocol == "poseaug":
         return StreamDecoder(yield_malformed=True)
     if protocol == "bno08x_rvc":
-        return _AdapterDecoder(Bno08xRvcDecoder(site_id))
+        return Bno08xRvcDecoder(site_id)
     if protocol == "witmotion":
-        return _AdapterDecoder(WitMotionDecoder(site_id))
+        return WitMotionDecoder(site_id)
     raise InputError(None, "protocol", f"must be one of {PROTOCOLS}, got {protocol!r}")
-
-
-def _decoder_counters(dec) -> dict[str, int]:
-    if isinstance(dec, _AdapterDecoder):
-        return dec.counters()
-    st = dec.stats
-    return {k: getattr(st, k) for k in _DECODER_COUNTERS}
 
 
 class LinkSource(Source):
@@ -123,7 +102,7 @@ class LinkSource(Source):
         self.reconnect = reconnect
         self.start_streaming = start_streaming and protocol == "poseaug"
         self._stats = SourceStats()
-        self._done_counters = dict.fromkeys(_DECODER_COUNTERS, 0)
+        self._done_counters = DecoderStats()  # of the decoders of closed connections
         self._decoder = make_decoder(protocol, self.site_id)
         self._up = False
         self._link_no = -1
@@ -164,10 +143,10 @@ class LinkSource(Source):
 
     @property
     def stats(self) -> SourceStats:
-        s = replace(self._stats, outages=list(self._stats.outages))
-        current = _decoder_counters(self._decoder)
-        for k in _DECODER_COUNTERS:
-            setattr(s, k, self._done_counters[k] + current.get(k, 0))
+        # fresh containers: the decoder counters are added into the copy, never into _stats
+        s = replace(self._stats, outages=list(self._stats.outages), frames_by_type={}, malformed_by_field={})
+        s.add(self._done_counters)
+        s.add(self._decoder.stats)
         s.commands_sent, s.command_resends = self.commands.sent, self.commands.resends
         s.command_timeouts, s.acks = self.commands.timeouts, self.commands.acks
         return s
@@ -263,7 +242,7 @@ class LinkSource(Source):
         (EIO), which is how every replay of a mock device ends, so it is not worth a warning."""
         if not self._up:
             return
-        if getattr(self._decoder, "pending_bytes", 0):
+        if self._decoder.pending_bytes:
             self._stats.torn_frames += 1  # a frame cut off by the outage
         self._fold_decoder()
         self._link_close()
@@ -279,8 +258,7 @@ class LinkSource(Source):
             log.warning("%s: link lost (%s); reconnecting", self._info.name, reason)
 
     def _fold_decoder(self) -> None:
-        for k, v in _decoder_counters(self._decoder).items():
-            self._done_counters[k] += v
+        self._done_counters.add(self._decoder.stats)
         self._decoder = make_decoder(self.protocol, self.site_id)
 
     def _write_or_lose(self, data: bytes) -> None:

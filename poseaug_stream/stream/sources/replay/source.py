@@ -71,11 +71,8 @@ class ReplaySource(Source):
     @property
     def stats(self) -> SourceStats:
         d = self._decoder_stats
-        return SourceStats(bytes_in=d.bytes_in, frames_seen=d.frames_seen, frames=d.frames, crc_errors=d.crc_errors,
-                           cobs_errors=d.cobs_errors, length_errors=d.length_errors, resyncs=d.resyncs,
-                           malformed=d.malformed, version_errors=d.version_errors, duplicates=d.duplicates,
-                           frames_pending=len(self._frames) - self._i,
-                           connects=1 if self.is_connected or self._i else 0)
+        return SourceStats.of_decoder(d, frames_pending=len(self._frames) - self._i,
+                                      connects=1 if self.is_connected or self._i else 0)
 
     @property
     def exhausted(self) -> bool:
