@@ -2,7 +2,8 @@
 """Generate the C and Python message layouts from ``firmware_protocol/schema.toml``.
 
 Writes ``c/include/poseaug_proto_gen.h``, ``c/src/poseaug_proto_gen.c`` and
-``poseaug_stream/stream/protocol/layout.py``. With ``--check`` nothing is written and the exit
+``poseaug_stream/stream/protocol/layout.py``, the C library's status codes included (the ``PA_*``
+defines in the header, the ``CStatus`` enum in layout.py). With ``--check`` nothing is written and the exit
 code is 1 when a committed file differs from what the schema produces (pytest runs this), so the
 two implementations cannot drift from the schema or from each other. Standard library only.
 """
@@ -123,6 +124,7 @@ def load_schema(path: Path = SCHEMA_PATH) -> Schema:
     sch = Schema(raw=raw, header=_fields(raw["header"]["fields"], "header"))
     proto = raw["protocol"]
     max_sensors = int(proto["max_sensors"])
+    _check_status_codes(raw.get("status_codes"))
     ids: set[int] = set()
     for spec in raw["messages"]:
         where = spec["name"]
@@ -174,6 +176,27 @@ def load_schema(path: Path = SCHEMA_PATH) -> Schema:
     return sch
 
 
+def _check_status_codes(codes: dict | None) -> None:
+    """``[status_codes]``: ``name = { value, doc }``; ok = 0, err_* negative, the others positive, values unique."""
+    if not codes:
+        raise SchemaError("status_codes: missing (the C library's return codes)")
+    if "ok" not in codes:
+        raise SchemaError("status_codes: ok (= 0) is missing")
+    seen: dict[int, str] = {}
+    for name, spec in codes.items():
+        value = spec.get("value") if isinstance(spec, dict) else None
+        if not name.isidentifier() or name != name.lower():
+            raise SchemaError(f"status_codes.{name}: names are lower-case identifiers")
+        if not isinstance(value, int) or isinstance(value, bool) or not -128 <= value <= 127:
+            raise SchemaError(f"status_codes.{name}: value must be an integer in [-128, 127]")
+        if value in seen:
+            raise SchemaError(f"status_codes.{name}: value {value} is already {seen[value]}")
+        # callers test "st < 0" for a failure, so the sign must follow the name
+        if (name == "ok") != (value == 0) or name.startswith("err_") != (value < 0):
+            raise SchemaError(f"status_codes.{name}: ok is 0, err_* are negative, the others positive (got {value})")
+        seen[value] = name
+
+
 # ----------------------------------------------------------------------------------------- Python
 
 
@@ -205,12 +228,13 @@ def render_python(sch: Schema) -> str:
         "GYRO_LSB_PER_RAD_S": sc["gyro_lsb_per_rad_s"], "ACC_RANGE_G": sc["acc_range_g"],
         "GYRO_RANGE_DPS": sc["gyro_range_dps"],
     }
-    lines = [f'"""{BANNER}', "", "The wire protocol as data: constants, the site table, bit tables and message layouts.",
+    lines = [f'"""{BANNER}', "", "The wire protocol as data: constants, the site table, bit tables, message layouts and the C",
+             "library's status codes (``CStatus``).",
              "Field tuples are ``(name, type, count, offset)``; count is None (scalar), an int (fixed array)",
              "or the name of the count field (variable array). Offsets are bytes from the payload start.",
              "``ranges`` maps a scalar field to its inclusive ``(lo, hi)``; a str bound names another field",
              'of the message. A received payload outside a range is malformed."""', "",
-             "from __future__ import annotations", ""]
+             "from __future__ import annotations", "", "from enum import IntEnum", ""]
     for k, v in consts.items():
         lines.append(f"{k} = 0x{v:04X}" if k in ("CRC_POLY", "CRC_INIT", "CRC_CHECK") else f"{k} = {v!r}")
     tables = {
@@ -224,6 +248,10 @@ def render_python(sch: Schema) -> str:
     for k, v in tables.items():
         lines.append("")
         lines.append(f"{k} = " + pprint.pformat(v, width=110, sort_dicts=False))
+    lines += ["", "", "class CStatus(IntEnum):",
+              '    """Return codes of the C library (``PA_<NAME>`` in poseaug_proto_gen.h): >= 0 success, < 0 failure."""', ""]
+    for name, spec in sch.raw["status_codes"].items():
+        lines.append(f"    {name.upper()} = {spec['value']}  # {spec['doc']}")
     return "\n".join(lines) + "\n"
 
 
@@ -272,10 +300,23 @@ def _c_member(f: Field, max_sensors: int) -> str:
     return f"    {C_TYPE[f.type]} {f.name}[{n}];"
 
 
+def _c_status_codes(sch: Schema) -> list[str]:
+    """``#define PA_<NAME> <value> /* doc */`` lines, negative values parenthesised (safe in any expression)."""
+    codes = sch.raw["status_codes"]
+    defines = {}
+    for name, spec in codes.items():
+        value = spec["value"]
+        defines[name] = f"{_macro('PA', name)} {value}" if value >= 0 else f"{_macro('PA', name)} ({value})"
+    width = max(len(d) for d in defines.values())
+    return [f"#define {defines[name]:<{width}} /* {spec['doc']} */" for name, spec in codes.items()]
+
+
 def render_c_header(sch: Schema) -> str:
     p, sc = sch.proto, sch.raw["scales"]
     o = [f"/* {BANNER} */", "#ifndef POSEAUG_PROTO_GEN_H", "#define POSEAUG_PROTO_GEN_H", "",
          "#include <stddef.h>", "#include <stdint.h>", "", "#ifdef __cplusplus", 'extern "C" {', "#endif", "",
+         "/* Status codes: every library function returns one (>= 0 success, < 0 failure) */",
+         *_c_status_codes(sch), "",
          "/* Protocol constants */",
          f"#define PA_PROTO_VERSION_MAJOR {p['version_major']}",
          f"#define PA_PROTO_VERSION_MINOR {p['version_minor']}",

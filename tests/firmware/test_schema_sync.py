@@ -30,7 +30,23 @@ def c_macros() -> dict[str, int]:
     out.update({k: int(v, 0) for k, v in re.findall(r"^\s+(PA_\w+) = (0x[0-9A-F]+|\d+),", text, re.M)})
     shifted = re.findall(r"#define (PA_\w+) \((0x[0-9A-F]+|\d+)u << (\d+)\)", text)
     out.update({k: int(v, 0) << int(b) for k, v, b in shifted})
+    out.update({k: int(v) for k, v in re.findall(r"#define (PA_\w+) \((-\d+)\)", text)})
     return out
+
+
+STATUS_MACRO = re.compile(r"#define (PA_(?:OK|FRAME_READY|ERR_\w+))\b")
+
+
+def test_c_status_codes_and_the_python_enum_come_from_the_schema():
+    c = c_macros()
+    generated = STATUS_MACRO.findall((FW_DIR / "c" / "include" / "poseaug_proto_gen.h").read_text())
+    assert generated == [f"PA_{s.name}" for s in m.CStatus]  # one define per enum member, schema order
+    assert {f"PA_{s.name}": int(s) for s in m.CStatus} == {k: c[k] for k in generated}
+    # the values device code and the golden vectors were built with
+    assert (c["PA_OK"], c["PA_FRAME_READY"], c["PA_ERR_ARG"], c["PA_ERR_CRC"], c["PA_ERR_MALFORMED"]) == (0, 1, -1, -3, -8)
+    assert m.CStatus is layout.CStatus and m.CStatus.ERR_TYPE == -7
+    # no hand-made second copy in the library's own header
+    assert STATUS_MACRO.findall((FW_DIR / "c" / "include" / "poseaug_proto.h").read_text()) == []
 
 
 def test_generated_files_are_up_to_date():
@@ -67,6 +83,10 @@ def test_schema_validation_rejects_inconsistent_schemas(tmp_path):
         "unknown type": text.replace('{ name = "rate_hz", type = "u16" }', '{ name = "rate_hz", type = "f32" }'),
         "frame too long": text.replace("max_sensors = 8", "max_sensors = 12"),
         "duplicate id": text.replace("id = 0x14", "id = 0x13"),
+        "duplicate status code": text.replace("err_cobs = { value = -4,", "err_cobs = { value = -3,"),
+        "error code not negative": text.replace("err_type = { value = -7,", "err_type = { value = 7,"),
+        "status code not an integer": text.replace("err_crc = { value = -3,", 'err_crc = { value = "-3",'),
+        "no status codes": text.replace("[status_codes]", "[status_codes_unused]"),
     }
     for what, variant in broken.items():
         assert variant != text, what

@@ -23,18 +23,8 @@
 extern "C" {
 #endif
 
-/* Status codes (Python maps them to poseaug_stream.stream.protocol.CStatus). */
-#define PA_OK 0
-#define PA_FRAME_READY 1        /* pa_rx_feed: a complete, valid frame is in *out */
-#define PA_ERR_ARG (-1)         /* NULL pointer or out-of-range argument */
-#define PA_ERR_NOSPACE (-2)     /* output buffer too small */
-#define PA_ERR_CRC (-3)         /* frame CRC mismatch */
-#define PA_ERR_COBS (-4)        /* invalid COBS encoding */
-#define PA_ERR_LENGTH (-5)      /* frame shorter than a header + CRC or longer than PA_MAX_FRAME_LEN */
-#define PA_ERR_VERSION (-6)     /* protocol major version differs */
-#define PA_ERR_TYPE (-7)        /* message type unknown or not a command */
-#define PA_ERR_MALFORMED (-8)   /* payload too short or a count out of range */
-
+/* Status codes (PA_OK, PA_FRAME_READY, negative PA_ERR_*) come from schema.toml [status_codes] through
+   poseaug_proto_gen.h; Python has the same table as poseaug_stream.stream.protocol.CStatus. */
 #include "poseaug_proto_gen.h"
 
 /* ---- CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, xorout 0; "123456789" -> 0x29B1 */

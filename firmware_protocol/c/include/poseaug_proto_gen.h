@@ -9,6 +9,18 @@
 extern "C" {
 #endif
 
+/* Status codes: every library function returns one (>= 0 success, < 0 failure) */
+#define PA_OK 0               /* success (pa_rx_feed: need more bytes) */
+#define PA_FRAME_READY 1      /* pa_rx_feed: a complete, valid frame is in *out */
+#define PA_ERR_ARG (-1)       /* NULL pointer or out-of-range argument */
+#define PA_ERR_NOSPACE (-2)   /* output buffer too small */
+#define PA_ERR_CRC (-3)       /* frame CRC mismatch */
+#define PA_ERR_COBS (-4)      /* invalid COBS encoding */
+#define PA_ERR_LENGTH (-5)    /* frame shorter than a header + CRC or longer than PA_MAX_FRAME_LEN */
+#define PA_ERR_VERSION (-6)   /* protocol major version differs */
+#define PA_ERR_TYPE (-7)      /* message type unknown or not a command */
+#define PA_ERR_MALFORMED (-8) /* payload too short or a count out of range */
+
 /* Protocol constants */
 #define PA_PROTO_VERSION_MAJOR 1
 #define PA_PROTO_VERSION_MINOR 0

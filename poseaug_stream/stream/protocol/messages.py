@@ -33,20 +33,8 @@ COMMAND_TYPES: frozenset[int] = frozenset(
     spec["id"] for spec in layout.MESSAGES.values() if spec["direction"] == "host_to_device")
 
 
-class CStatus(IntEnum):
-    """Status codes of the C library (``PA_OK``, ``PA_ERR_*`` in poseaug_proto.h)."""
-
-    OK = 0
-    FRAME_READY = 1
-    ERR_ARG = -1
-    ERR_NOSPACE = -2
-    ERR_CRC = -3
-    ERR_COBS = -4
-    ERR_LENGTH = -5
-    ERR_VERSION = -6
-    ERR_TYPE = -7
-    ERR_MALFORMED = -8
-
+#: The C library's return codes, generated from schema.toml [status_codes] with the PA_* defines.
+CStatus = layout.CStatus
 
 SITE_NAMES: dict[int, str] = dict(layout.SITES)
 SITE_IDS: dict[str, int] = {name: i for i, name in SITE_NAMES.items()}
