@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.poseaug-installed
-EXTRAS ?= dev,dist,vmc,lsl,viz
+EXTRAS ?= all
 
 .PHONY: demo test test-python venv clean
 

@@ -3,7 +3,8 @@
 Each module in ``COMMAND_MODULES`` has ``register(groups)`` and adds its subcommands to named
 groups (``motion``, ``imu``, ``plot``, ...); several modules may share a group. Handlers import
 heavy modules lazily so ``poseaug --help`` stays fast. A handler returns an exit code; a
-:class:`~poseaug_stream.errors.PoseaugError` becomes one line on stderr and exit code 2.
+:class:`~poseaug_stream.errors.PoseaugError` becomes one line on stderr and exit code 2, and so
+does a missing optional dependency (the line names the extra that installs it).
 
 Every parser is a :class:`PoseaugArgumentParser`: option prefixes are refused (``--second`` is not
 ``--seconds``, so a script keeps working when an option is added), and an unknown option is
@@ -21,6 +22,7 @@ from typing import Callable, Sequence
 
 from poseaug_stream import __version__
 from poseaug_stream.errors import PoseaugError
+from poseaug_stream.utils.extras import missing_extra
 
 COMMAND_MODULES: tuple[str, ...] = (
     "poseaug_stream.commands.motion",
@@ -156,6 +158,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except PoseaugError as exc:
         print(f"poseaug: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ModuleNotFoundError as exc:
+        # An optional dependency a core install lacks (torch for training, ...): one line naming
+        # the extra that installs it (utils/extras.py), not a traceback.
+        missing = missing_extra(exc)
+        if missing is None:
+            raise
+        logging.getLogger(__name__).debug("import failed", exc_info=exc)
+        print(f"poseaug: error: {missing}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:
         print("poseaug: interrupted", file=sys.stderr)
