@@ -1,8 +1,10 @@
 """The live loop: source frames -> accounting -> calibration -> model -> sinks, with counters.
 
 One small class with its state spelled out (:class:`PipelineState`), and one step per frame
-(:meth:`Pipeline.process`): account the frame's seq across connections, unwrap its device time,
-map it to the host clock, feed the calibration flow while it runs, fill a gap before the sample
+(:meth:`Pipeline.process`): take the frame's device time as its source's decoder unwrapped it
+(``time_us``: sequence numbers and the device clock are tracked there, across connections, see
+:mod:`~poseaug_stream.stream.protocol.sequence`), map it to the host clock, feed the
+calibration flow while it runs, fill a gap before the sample
 (hold or interpolate, :mod:`.sync`), calibrate (bone orientations, global free acceleration),
 build the TransPose input, step the model, hand the :class:`PoseOutput` to every sink, and time
 it: latency is from the host read that completed the frame's bytes to after the last sink.
@@ -18,8 +20,8 @@ Whatever a device sends, each frame ends in exactly one counter, so the stats JS
                   + crc_errors + cobs_errors + length_errors + frames_pending
 
 ``frames_seen`` is every frame-sized chunk the decoders saw; the first seven terms are what the
-pipeline did with the frames delivered to it, the rest what the decoders dropped (duplicates:
-both levels) or a replay has not released yet. ``unaccounted`` in the JSON is the difference (0).
+pipeline did with the frames delivered to it, the rest what the decoders dropped or a replay has
+not released yet. ``unaccounted`` in the JSON is the difference (0).
 ``dropped`` is not a term: it counts sequence numbers that never arrived intact (a frame lost to
 a CRC error is both a ``crc_errors`` and a ``dropped``); malformed frames, commands and other
 device frames carry real sequence numbers and are accounted in sequence, so they are not drops.
@@ -45,7 +47,7 @@ from poseaug_stream.stream.sample_check import unusable_quaternions
 from poseaug_stream.stream.sensor_flags import SensorFlags
 from poseaug_stream.stream.sinks.base import Sink
 from poseaug_stream.stream.sources.base import Arrival, Source
-from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, SequenceAccounting, fill_samples, missing_samples
+from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, fill_samples, missing_samples
 
 log = logging.getLogger(__name__)
 
@@ -201,7 +203,6 @@ class StreamStats:
 class PipelineState:
     """Everything the loop carries between frames."""
 
-    accounting: SequenceAccounting = field(default_factory=SequenceAccounting)
     clock: ClockMapper = field(default_factory=ClockMapper)
     calibration: Calibration | None = None
     flow: CalibrationFlow | None = None
@@ -269,11 +270,9 @@ class Pipeline:
         st = self.state
         stats = st.stats
         frame = arrival.frame
-        # Every frame with a valid CRC carries a real seq of its sender: account it first (a
-        # duplicate ends here), so that frames the loop does not use are never counted as drops.
-        t_us = st.accounting.observe(frame.seq, frame.timestamp_us, arrival.link, self._rate())
-        if t_us is None:
-            return []
+        # The source's decoder accounted the seq of every frame with a valid CRC (duplicates
+        # never get here) and unwrapped its clock; a source without a tracker gives the raw one.
+        t_us = frame.time_us if frame.time_us is not None else frame.timestamp_us
         if isinstance(frame, MalformedFrame):  # counted and logged by the source's decoder
             stats.malformed += 1
             stats.malformed_by_field[frame.key] = stats.malformed_by_field.get(frame.key, 0) + 1
@@ -469,16 +468,15 @@ class Pipeline:
         st = self.state
         s = st.stats
         src = self.source.stats
-        acc = st.accounting
         lat = s.latency
 
         def ms(v):
             return None if v is None else round(v * 1e3, 4)
 
         out = {
-            "frames": s.frames, "poses": s.poses, "dropped": acc.dropped, "seq_gaps": acc.stats.seq_gaps,
-            "duplicates": src.duplicates + acc.stats.duplicates, "out_of_order": acc.stats.out_of_order,
-            "device_restarts": acc.device_restarts, "long_gaps": acc.long_gaps, "filled": s.filled,
+            "frames": s.frames, "poses": s.poses, "dropped": src.dropped_frames, "seq_gaps": src.seq_gaps,
+            "duplicates": src.duplicates, "out_of_order": src.out_of_order,
+            "device_restarts": src.device_restarts, "long_gaps": src.long_gaps, "filled": s.filled,
             "unfilled_gaps": s.unfilled_gaps,
             "crc_errors": src.crc_errors, "cobs_errors": src.cobs_errors, "length_errors": src.length_errors,
             "bad_reports": src.bad_reports, "torn_frames": src.torn_frames, "reconnects": src.reconnects,

@@ -1,10 +1,9 @@
-"""Frame accounting and timing: drops from sequence numbers, gap filling, device-to-host clock.
+"""Timing of the live stream: gap filling and the device-to-host clock.
 
-- :class:`SequenceAccounting` applies the protocol's sequence rules (PROTOCOL.md section 2,
-  the decoder's :class:`~poseaug_stream.stream.protocol.SequenceTracker`) to every device frame
-  *across* reconnections, so frames lost while a cable was out are counted as dropped (each
-  connection's decoder starts afresh and could not see them). A device that rebooted (its seq
-  and clock jump back on a new connection) restarts the tracker and is counted.
+Sequence numbers and the device clock are tracked in one place, the decoder's
+:class:`~poseaug_stream.stream.protocol.sequence.SequenceTracker` (PROTOCOL.md section 2), over
+all connections of a source; what reaches the pipeline carries its unwrapped ``time_us``.
+
 - :func:`missing_samples` and :func:`fill_samples`: a gap between two IMU samples is filled with
   ``n`` samples at the missing times, either **hold** (repeat the last sample before the gap) or
   **interpolate** (slerp of each quaternion, linear in acceleration and angular rate, between the
@@ -28,68 +27,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from poseaug_stream.stream.protocol.decoder import DecoderStats, SequenceTracker
 from poseaug_stream.stream.protocol.messages import STATUS_STALE, ImuSample
 
 GAP_POLICIES = ("hold", "interpolate")
-
-
-class SequenceAccounting:
-    """Drop detection over all device frames of a stream, whatever the connection.
-
-    ``observe(seq, timestamp_us, link)`` returns the frame's unwrapped device time in
-    microseconds (monotonic across u32 wraps and device restarts), or None for a duplicate.
-    On a new connection, a clock that went back means the device restarted; a seq jump beyond
-    the u16 half range (32768 frames: 9 min at 60 Hz) with the clock moving on is a long outage,
-    sized from the clock. Counters: ``stats.dropped_frames`` / ``seq_gaps`` / ``duplicates`` /
-    ``out_of_order`` / ``seq_wraps`` / ``timestamp_wraps``, ``device_restarts``, ``long_gaps``.
-    """
-
-    def __init__(self) -> None:
-        self.stats = DecoderStats()
-        self.device_restarts = 0
-        self.long_gaps = 0
-        self._tracker = SequenceTracker()
-        self._link: int | None = None
-        self._offset_us = 0
-        self._last_time_us: int | None = None
-
-    @property
-    def dropped(self) -> int:
-        return self.stats.dropped_frames
-
-    def observe(self, seq: int, timestamp_us: int, link: int = 0, rate_hz: float | None = None) -> int | None:
-        """Account one frame (``rate_hz``: the device's frame rate, to size outages longer than
-        the seq counter's half range); see the class docstring."""
-        tr = self._tracker
-        if link != self._link and tr.last_seq is not None:
-            d = (seq - tr.last_seq - 1) & 0xFFFF
-            dt = ((timestamp_us - tr.last_ts + 0x80000000) & 0xFFFFFFFF) - 0x80000000
-            if dt < 0:
-                # A new connection to a device that started over: its numbering says nothing
-                # about what was lost, so start a new count, keeping device time monotonic.
-                self.device_restarts += 1
-                self._offset_us = (self._last_time_us or 0) + 1 - timestamp_us
-                self._tracker = tr = SequenceTracker()
-            elif rate_hz and (d >= 0x8000 or dt * rate_hz * 1e-6 - 1 - d > 0x8000):
-                # The clock moved on by dt: a long outage, not reordering. The seq counter wrapped
-                # k times meanwhile; the clock says how many frames that was (at least).
-                k = max(0, int(round((dt * rate_hz * 1e-6 - 1 - d) / 65536.0)))
-                self.stats.seq_gaps += 1
-                self.stats.dropped_frames += d + 65536 * k
-                self.long_gaps += 1
-                tr.last_seq, tr.last_ts, tr.time_us = seq, timestamp_us, tr.time_us + dt
-                self._link = link
-                t = tr.time_us + self._offset_us
-                self._last_time_us = t
-                return t
-        self._link = link
-        t = tr.step(seq, timestamp_us, self.stats)
-        if t is None:
-            return None
-        t += self._offset_us
-        self._last_time_us = t
-        return t
 
 
 def missing_samples(prev_time_us: int, cur_time_us: int, period_us: float) -> int:

@@ -100,7 +100,7 @@ def test_witmotion_quaternion_mode_and_time_packet():
     assert len(out) == 1
     assert np.allclose(out[0].quat_wxyz[0], q, atol=1e-4)
     t_us = ((12 * 60 + 30) * 60 + 15) * 1_000_000 + 500_000
-    assert out[0].time_us == t_us and out[0].timestamp_us == t_us & 0xFFFFFFFF
+    assert out[0].timestamp_us == t_us & 0xFFFFFFFF == out[0].time_us  # unwrapped from the first: the same
     with pytest.raises(ValueError):
         WitMotionDecoder(orientation="matrix")
 

@@ -1,4 +1,4 @@
-"""Drop accounting across connections, gap filling and the device-to-host clock mapping."""
+"""Gap filling and the device-to-host clock mapping."""
 
 from __future__ import annotations
 
@@ -7,39 +7,7 @@ import pytest
 
 from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from poseaug_stream.stream.protocol.messages import STATUS_STALE, ImuSample
-from poseaug_stream.stream.sync import (ClockMapper, SequenceAccounting, fill_samples, missing_samples, slerp_wxyz)
-
-
-def test_accounting_counts_gaps_across_reconnects_and_wraps():
-    acc = SequenceAccounting()
-    t = [acc.observe(s, s * 1000, link=0) for s in range(65530, 65536)]
-    # link lost, 10 frames missed, the device kept numbering (and wrapped)
-    t += [acc.observe(s, (65536 + s) * 1000, link=1) for s in range(10, 20)]
-    assert acc.dropped == 10 and acc.stats.seq_gaps == 1 and acc.stats.seq_wraps == 1
-    assert all(b > a for a, b in zip(t, t[1:]))
-    assert acc.observe(19, 0, link=1) is None and acc.stats.duplicates == 1
-
-
-def test_a_rebooted_device_restarts_the_count_and_time_stays_monotonic():
-    acc = SequenceAccounting()
-    times = [acc.observe(s, 5_000_000 + s * 16_667, link=0) for s in range(100, 200)]
-    times += [acc.observe(s, s * 16_667, link=1) for s in range(0, 50)]  # seq and clock from 0
-    assert acc.device_restarts == 1 and acc.dropped == 0 and acc.stats.out_of_order == 0
-    assert all(b > a for a, b in zip(times, times[1:]))
-
-
-def test_an_outage_longer_than_half_the_seq_range_is_sized_from_the_clock():
-    """At 600 frames/s a 2-min outage is 72000 frames: more than the u16 seq can tell apart
-    from reordering; on a new connection with the clock moving on, the clock sizes it."""
-    acc = SequenceAccounting()
-    period = 1e6 / 600
-    for s in range(100):
-        acc.observe(s, int(s * period), link=0, rate_hz=600.0)
-    lost = 72_000
-    s0 = 100 + lost
-    for s in range(s0, s0 + 10):
-        acc.observe(s & 0xFFFF, int(s * period) & 0xFFFFFFFF, link=1, rate_hz=600.0)
-    assert acc.dropped == lost and acc.long_gaps == 1 and acc.device_restarts == 0 and acc.stats.out_of_order == 0
+from poseaug_stream.stream.sync import ClockMapper, fill_samples, missing_samples, slerp_wxyz
 
 
 def test_missing_samples():

@@ -18,6 +18,7 @@ from poseaug_stream.stream.adapters.common import (STANDARD_GRAVITY_M_S2, euler_
                                                    gravity_in_sensor_m_s2)
 from poseaug_stream.stream.protocol.base import Decoder
 from poseaug_stream.stream.protocol.messages import STATUS_VALID, ImuSample, MsgType
+from poseaug_stream.stream.protocol.sequence import SequenceTracker
 from poseaug_stream.stream.protocol.stats import DecoderStats
 
 RVC_FRAME_LEN = 19
@@ -30,8 +31,9 @@ RVC_G_PER_LSB = 0.001
 class Bno08xRvcDecoder(Decoder):
     """``feed(bytes) -> list[ImuSample]`` (one sensor per sample, at ``site_id``). Never raises.
 
-    ``seq`` follows the sensor's 8-bit frame index (gaps counted in ``stats.dropped_frames``);
-    ``timestamp_us``/``time_us`` are frame count * 1e6 / ``rate_hz`` (RVC sends no clock).
+    ``seq`` follows the sensor's 8-bit frame index (gaps counted in ``stats.dropped_frames`` by
+    the sequence tracker); ``timestamp_us`` is frame count * 1e6 / ``rate_hz`` (RVC sends no
+    clock), ``time_us`` its unwrapped value.
     Counters: every 19-byte candidate after a header is one ``frames_seen``; a bad checksum is
     one ``crc_errors`` (and ``resyncs``); bytes skipped are ``bytes_discarded``.
     """
@@ -41,6 +43,7 @@ class Bno08xRvcDecoder(Decoder):
         self.acc_includes_gravity = acc_includes_gravity
         self.rate_hz = float(rate_hz)
         self.stats = DecoderStats()
+        self.sequence = SequenceTracker()
         self.reset()
 
     @property
@@ -51,6 +54,7 @@ class Bno08xRvcDecoder(Decoder):
         self._buf = bytearray()
         self._last_index: int | None = None
         self._count = 0
+        self.sequence.new_link()
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[ImuSample]:
         buf = self._buf
@@ -80,7 +84,9 @@ class Bno08xRvcDecoder(Decoder):
                 i = j + 1
                 continue
             self.stats.bytes_discarded += j - i
-            out.append(self._sample(frame))
+            sample = self._sample(frame)
+            sample.time_us = self.sequence.step(sample.seq, sample.timestamp_us, self.stats)
+            out.append(sample)  # never a duplicate: the frame count only moves forward
             i = j + RVC_FRAME_LEN
         del buf[:i]
         if out:
@@ -94,7 +100,6 @@ class Bno08xRvcDecoder(Decoder):
         step = 1 if self._last_index is None else (index - self._last_index) & 0xFF
         if step == 0:  # a repeated index: treat as the next frame rather than going back in time
             step = 1
-        self.stats.dropped_frames += step - 1
         self._last_index = index
         self._count += step
         yaw, pitch, roll = vals[:3] * RVC_DEG_PER_LSB
@@ -105,4 +110,4 @@ class Bno08xRvcDecoder(Decoder):
         t_us = int(round((self._count - 1) * 1e6 / self.rate_hz))
         return ImuSample(seq=(self._count - 1) & 0xFFFF, timestamp_us=t_us & 0xFFFFFFFF,
                          site_ids=np.array([self.site_id], np.uint8), quat_wxyz=quat[None, :], acc_m_s2=acc[None, :],
-                         gyro_rad_s=None, status=np.array([STATUS_VALID], np.uint8), time_us=t_us)
+                         gyro_rad_s=None, status=np.array([STATUS_VALID], np.uint8))

@@ -17,6 +17,7 @@ from poseaug_stream.stream.adapters.common import STANDARD_GRAVITY_M_S2, euler_z
 from poseaug_stream.stream.protocol.base import Decoder
 from poseaug_stream.stream.protocol.messages import (STATUS_ACC_CLIPPED, STATUS_GYRO_CLIPPED, STATUS_VALID, ImuSample,
                                                      MsgType)
+from poseaug_stream.stream.protocol.sequence import SequenceTracker
 from poseaug_stream.stream.protocol.stats import DecoderStats
 
 WIT_PACKET_LEN = 11
@@ -28,8 +29,9 @@ ORIENTATIONS = ("euler", "quaternion")
 class WitMotionDecoder(Decoder):
     """``feed(bytes) -> list[ImuSample]`` (one sensor per sample, at ``site_id``). Never raises.
 
-    Times: from the 0x50 time packet (time of day, ms resolution) when the sensor sends it,
-    else ``sample index * 1e6 / rate_hz``. Saturated raw values set the ``*_clipped`` bits.
+    Times: ``timestamp_us`` from the 0x50 time packet (time of day, ms resolution, modulo 2^32)
+    when the sensor sends it, else ``sample index * 1e6 / rate_hz``; ``time_us`` is its
+    unwrapped value from the sequence tracker. Saturated raw values set the ``*_clipped`` bits.
     Counters: every 11-byte candidate after a header is one ``frames_seen``; a bad checksum is
     one ``crc_errors`` (and ``resyncs``); good packets per type in ``packets_by_type``.
     """
@@ -44,6 +46,7 @@ class WitMotionDecoder(Decoder):
         self.acc_scale = acc_range_g * STANDARD_GRAVITY_M_S2 / 32768.0
         self.gyro_scale = np.radians(gyro_range_dps) / 32768.0
         self.stats = DecoderStats()
+        self.sequence = SequenceTracker()
         self.packets_by_type: dict[int, int] = {}
         self.reset()
 
@@ -58,6 +61,7 @@ class WitMotionDecoder(Decoder):
         self._status = STATUS_VALID
         self._clock_us: int | None = None
         self._count = 0
+        self.sequence.new_link()
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[ImuSample]:
         buf = self._buf
@@ -87,7 +91,8 @@ class WitMotionDecoder(Decoder):
             self.packets_by_type[pkt[1]] = self.packets_by_type.get(pkt[1], 0) + 1
             sample = self._packet(pkt)
             if sample is not None:
-                out.append(sample)
+                sample.time_us = self.sequence.step(sample.seq, sample.timestamp_us, self.stats)
+                out.append(sample)  # never a duplicate: the sample count only moves forward
             i = j + WIT_PACKET_LEN
         del buf[:i]
         if out:
@@ -128,7 +133,7 @@ class WitMotionDecoder(Decoder):
         sample = ImuSample(seq=self._count & 0xFFFF, timestamp_us=t_us & 0xFFFFFFFF,
                            site_ids=np.array([self.site_id], np.uint8), quat_wxyz=quat[None, :].astype(np.float64),
                            acc_m_s2=self._acc[None, :], gyro_rad_s=None if self._gyro is None else self._gyro[None, :],
-                           status=np.array([self._status], np.uint8), time_us=t_us)
+                           status=np.array([self._status], np.uint8))
         self._count += 1
         self._acc, self._gyro, self._clock_us, self._status = None, None, None, STATUS_VALID
         return sample

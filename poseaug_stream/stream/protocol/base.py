@@ -12,13 +12,17 @@ from __future__ import annotations
 import abc
 
 from poseaug_stream.stream.protocol.messages import Frame, MalformedFrame
+from poseaug_stream.stream.protocol.sequence import SequenceTracker
 from poseaug_stream.stream.protocol.stats import DecoderStats
 
 
 class Decoder(abc.ABC):
-    """``feed(bytes) -> list[frame]``, ``reset()``, ``stats``; subclasses set ``self.stats``."""
+    """``feed(bytes) -> list[frame]``, ``reset()``, ``stats``; subclasses set ``self.stats`` and
+    ``self.sequence`` (the one :class:`~.sequence.SequenceTracker` that stamps ``time_us`` on
+    every frame it yields, continued over ``reset()`` as a new link)."""
 
     stats: DecoderStats
+    sequence: SequenceTracker
 
     @abc.abstractmethod
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame | MalformedFrame]:
@@ -26,7 +30,8 @@ class Decoder(abc.ABC):
 
     @abc.abstractmethod
     def reset(self) -> None:
-        """Forget partial data and per-stream state (e.g. after reopening the port); keep counters."""
+        """Forget partial data and per-connection state (e.g. after reopening the port); keep the
+        counters, and tell the sequence tracker that a new link starts."""
 
     @property
     def pending_bytes(self) -> int:

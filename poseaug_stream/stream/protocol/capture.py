@@ -18,12 +18,12 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol import framing
-from poseaug_stream.stream.protocol.decoder import SequenceTracker
 from poseaug_stream.stream.protocol.messages import (ACC_LSB_PER_M_S2, GYRO_LSB_PER_RAD_S, IMU_DTYPES,
                                                      IMU_FIXED_LEN, IMU_FLAG_HAS_GYRO, IMU_MAX_SENSORS,
                                                      IMU_MIN_SENSORS, QUAT_LSB_PER_UNIT, STATUS_VALID, Frame,
                                                      ImuSample, MalformedFrame, MsgType, UnknownFrame,
                                                      decode_payload, quantize_imu, site_name, sites_to_ids)
+from poseaug_stream.stream.protocol.sequence import SequenceTracker
 from poseaug_stream.stream.protocol.stats import DecoderStats
 
 log = logging.getLogger(__name__)

@@ -2,10 +2,12 @@
 
 Pure: no port, no clock, no globals (feed it from a serial read loop, a HID reassembler or a
 file). The receiver resynchronises at every 0x00 delimiter, so garbage costs at most the frame
-it merged with. Every valid frame goes through one :class:`SequenceTracker`, which counts
-sequence gaps (dropped frames), duplicates (dropped), reordering and wraps, and unwraps the u32
-device clock into ``time_us``. The vectorised :func:`~.capture.decode_capture` applies the same
-rules and yields the same counters on the same bytes.
+it merged with. Every valid frame goes through the decoder's one
+:class:`~.sequence.SequenceTracker`, which counts sequence gaps (dropped frames), duplicates
+(dropped), reordering and wraps, and unwraps the u32 device clock into ``time_us``, across the
+connections of a source (it calls :meth:`StreamDecoder.reset` on each reconnect). The
+vectorised :func:`~.capture.decode_capture` applies the same rules and yields the same counters
+on the same bytes.
 """
 
 from __future__ import annotations
@@ -14,49 +16,10 @@ from poseaug_stream.stream.protocol import framing
 from poseaug_stream.stream.protocol.base import Decoder
 from poseaug_stream.stream.protocol.messages import (Frame, ImuSample, MalformedFrame, UnknownFrame, check_frame,
                                                      decode_payload)
+from poseaug_stream.stream.protocol.sequence import SequenceTracker
 from poseaug_stream.stream.protocol.stats import DecoderStats
 
 __all__ = ["DecoderStats", "SequenceTracker", "StreamDecoder"]
-
-
-class SequenceTracker:
-    """Sequence and clock bookkeeping over the frames of one sender, in arrival order.
-
-    With ``d = (seq - last - 1) mod 2^16``: d == 0 is in order; 0 < d < 2^15 is a gap of d
-    dropped frames; seq == last is a duplicate (to drop); anything else is a late (out-of-order)
-    frame, kept but not moving ``last``. A forward step to a smaller seq is a wrap. Time: each
-    kept frame adds the signed 32-bit difference of its timestamp to the previous kept one.
-    """
-
-    def __init__(self) -> None:
-        self.last_seq: int | None = None
-        self.last_ts = 0
-        self.time_us = 0
-
-    def step(self, seq: int, ts: int, stats: DecoderStats) -> int | None:
-        """Account for one frame; returns its unwrapped time in us, or None for a duplicate."""
-        if self.last_seq is None:
-            self.last_seq, self.last_ts, self.time_us = seq, ts, ts
-            return ts
-        d = (seq - self.last_seq - 1) & 0xFFFF
-        if d == 0xFFFF:
-            stats.duplicates += 1
-            return None
-        if d < 0x8000:
-            if d:
-                stats.seq_gaps += 1
-                stats.dropped_frames += d
-            if seq < self.last_seq:
-                stats.seq_wraps += 1
-            self.last_seq = seq
-        else:
-            stats.out_of_order += 1
-        dt = ((ts - self.last_ts + 0x80000000) & 0xFFFFFFFF) - 0x80000000
-        if dt > 0 and ts < self.last_ts:
-            stats.timestamp_wraps += 1
-        self.time_us += dt
-        self.last_ts = ts
-        return self.time_us
 
 
 class StreamDecoder(Decoder):
@@ -69,7 +32,7 @@ class StreamDecoder(Decoder):
 
     ``yield_malformed``: also return a :class:`MalformedFrame` for each CRC-valid frame with a
     bad payload (counted in ``malformed`` either way, never in ``frames``), so a consumer that
-    tracks sequence numbers itself (the pipeline, across reconnects) sees that its seq arrived.
+    is told that its seq arrived (the frame is in sequence, so it is not a drop).
 
     ``track_sequence=False``: no sequence bookkeeping at all (``time_us`` = the raw timestamp,
     duplicates passed on): what a device reading commands wants, since a resent command keeps
@@ -80,19 +43,21 @@ class StreamDecoder(Decoder):
         self.yield_malformed = yield_malformed
         self.track_sequence = track_sequence
         self.stats = DecoderStats()
+        self.sequence = SequenceTracker()
         self._buf = bytearray()
         self._discarding = False
-        self._seq = SequenceTracker()
 
     @property
     def pending_bytes(self) -> int:
         return len(self._buf)
 
     def reset(self) -> None:
-        """Forget partial data and sequence state (e.g. after reopening the port); keep counters."""
+        """Forget partial data (e.g. after reopening the port); keep counters. The sequence
+        tracker carries on with a new link: a restarted device is recognised, and frames lost
+        while the link was down are counted."""
         self._buf.clear()
         self._discarding = False
-        self._seq = SequenceTracker()
+        self.sequence.new_link()
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame | MalformedFrame]:
         out: list[Frame | MalformedFrame] = []
@@ -161,7 +126,7 @@ class StreamDecoder(Decoder):
             st.bytes_discarded += len(chunk)
             return
         version, msg_type, seq, ts = header
-        time_us = self._seq.step(seq, ts, st) if self.track_sequence else ts
+        time_us = self.sequence.step(seq, ts, st) if self.track_sequence else ts
         if time_us is None:
             return
         msg = decode_payload(version, msg_type, seq, ts, raw[framing.HEADER_LEN:-framing.CRC_LEN])

@@ -24,7 +24,8 @@ class DecoderStats:
     in ``malformed_by_field``), ``unknown_type`` (yielded as UnknownFrame), ``incomplete`` (an
     adapter's orientation packet without the acceleration packet it needs). Sequence:
     ``dropped_frames`` over ``seq_gaps``, ``duplicates`` (dropped), ``out_of_order`` (yielded),
-    ``seq_wraps``, ``timestamp_wraps``.
+    ``seq_wraps``, ``timestamp_wraps``, and over reconnections ``device_restarts`` and
+    ``long_gaps`` (see :class:`~.sequence.SequenceTracker`).
 
     ``frames_seen`` counts every frame-sized thing between delimiters (a non-empty run, or a run
     cut off for being too long; for an adapter, every packet with a header and its full length);
@@ -57,6 +58,8 @@ class DecoderStats:
     out_of_order: int = 0
     seq_wraps: int = 0
     timestamp_wraps: int = 0
+    device_restarts: int = 0
+    long_gaps: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -3,9 +3,10 @@
 :class:`LinkSource` turns a byte link (open / read bytes / write bytes / close, implemented by
 the serial and HID sources) into stamped frames. When the link fails (unplug, the pty's far end
 closed, an I/O error) it is closed, counted and reopened with exponential backoff; the read loop
-never sees an exception. Each connection gets a fresh decoder (no half frame survives a replug),
-while the pipeline's sequence accounting, which spans connections, counts the frames the outage
-cost. On every (re)connection our protocol's device is sent ``cmd_get_info`` and ``cmd_start``
+never sees an exception. One decoder serves all connections: it is reset at each (no half frame
+survives a replug), and its sequence tracker, which spans connections, counts the frames the
+outage cost and keeps ``time_us`` monotonic (a device that restarted is recognised). On every
+(re)connection our protocol's device is sent ``cmd_get_info`` and ``cmd_start``
 (idempotent, resent after 200 ms without an ack; a ``cmd_start`` never acknowledged before any
 sample arrived makes :meth:`Source.read` raise ``CommandTimeout``, see :mod:`.commands`).
 
@@ -29,7 +30,6 @@ from poseaug_stream.stream.adapters import Bno08xRvcDecoder, WitMotionDecoder
 from poseaug_stream.stream.protocol.base import Decoder
 from poseaug_stream.stream.protocol.decoder import StreamDecoder
 from poseaug_stream.stream.protocol.messages import DeviceInfo, MalformedFrame, MsgType, site_name
-from poseaug_stream.stream.protocol.stats import DecoderStats
 from poseaug_stream.stream.sources.base import Arrival, Source, SourceInfo, SourceStats
 from poseaug_stream.stream.sources.commands import CommandChannel
 
@@ -102,8 +102,8 @@ class LinkSource(Source):
         self.reconnect = reconnect
         self.start_streaming = start_streaming and protocol == "poseaug"
         self._stats = SourceStats()
-        self._done_counters = DecoderStats()  # of the decoders of closed connections
         self._decoder = make_decoder(protocol, self.site_id)
+        self._decoder.sequence.rate_hz = self._info.rate_hz  # sizes outages beyond the seq range
         self._up = False
         self._link_no = -1
         self._lost_at: float | None = None
@@ -145,7 +145,6 @@ class LinkSource(Source):
     def stats(self) -> SourceStats:
         # fresh containers: the decoder counters are added into the copy, never into _stats
         s = replace(self._stats, outages=list(self._stats.outages), frames_by_type={}, malformed_by_field={})
-        s.add(self._done_counters)
         s.add(self._decoder.stats)
         s.commands_sent, s.command_resends = self.commands.sent, self.commands.resends
         s.command_timeouts, s.acks = self.commands.timeouts, self.commands.acks
@@ -165,7 +164,6 @@ class LinkSource(Source):
 
     def _disconnect(self) -> None:
         if self._up:
-            self._fold_decoder()
             self._link_close()
             self._up = False
 
@@ -217,7 +215,7 @@ class LinkSource(Source):
             self.commands.send(MsgType.CMD_START, required=True)  # never acked, no sample: CommandTimeout
 
     def _link_open_impl(self) -> None:
-        self._decoder = make_decoder(self.protocol, self.site_id)
+        self._decoder.reset()  # a new link: no partial frame, the sequence carries on
         try:
             self._link_open()
         except BaseException:
@@ -244,7 +242,7 @@ class LinkSource(Source):
             return
         if self._decoder.pending_bytes:
             self._stats.torn_frames += 1  # a frame cut off by the outage
-        self._fold_decoder()
+        self._decoder.reset()
         self._link_close()
         self._up = False
         self.commands.clear()
@@ -256,10 +254,6 @@ class LinkSource(Source):
                      self._info.name, reason)
         else:
             log.warning("%s: link lost (%s); reconnecting", self._info.name, reason)
-
-    def _fold_decoder(self) -> None:
-        self._done_counters.add(self._decoder.stats)
-        self._decoder = make_decoder(self.protocol, self.site_id)
 
     def _write_or_lose(self, data: bytes) -> None:
         if not self._up:
@@ -285,3 +279,4 @@ class LinkSource(Source):
         self.device_info = info
         self._info = replace(self._info, sites=tuple(site_name(i) for i in info.site_ids),
                              rate_hz=float(info.sample_rate_hz), has_gyro=info.has_gyro)
+        self._decoder.sequence.rate_hz = self._info.rate_hz
