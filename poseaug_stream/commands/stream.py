@@ -13,6 +13,7 @@ from pathlib import Path
 
 from poseaug_stream.commands import argtypes
 from poseaug_stream.errors import InputError
+from poseaug_stream.stream.protocol_table import POSEAUG, PROTOCOL_TABLE, describe
 from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
@@ -25,10 +26,10 @@ def register(groups) -> None:
                      help="serial port or pyserial URL; repeat to merge single-sensor devices (one per site)")
     src.add_argument("--hid", metavar="VID:PID", help="USB HID device, hex ids (e.g. 1209:0001)")
     src.add_argument("--replay", type=Path, metavar="FILE", help="play a raw capture or IMU file in-process")
-    p.add_argument("--protocol", default="poseaug", choices=("poseaug", "bno08x-rvc", "witmotion"),
+    p.add_argument("--protocol", default=POSEAUG.cli_name, choices=[d.cli_name for d in PROTOCOL_TABLE.values()],
                    help="byte protocol on the serial port(s)")
-    p.add_argument("--baud", type=argtypes.positive_int, default=921600, metavar="BIT_S",
-                   help="serial line speed in bit/s (default 921600; ptys ignore it)")
+    p.add_argument("--baud", type=argtypes.positive_int, default=POSEAUG.baud, metavar="BIT_S",
+                   help=f"serial line speed in bit/s (default {POSEAUG.baud}; ptys ignore it)")
     p.add_argument("--sites", default=None, help="comma-separated sites of the ports (single-sensor protocols)")
     p.add_argument("--speed", type=argtypes.non_negative, default=1.0,
                    help="--replay speed factor (1 = real time, 0 = as fast as possible)")
@@ -92,7 +93,7 @@ def build_source(args: argparse.Namespace):
     from poseaug_stream.stream.sources.hid.source import parse_vid_pid
 
     policy = ReconnectPolicy(connect_timeout_s=max(0.0, args.wait))
-    protocol = args.protocol.replace("-", "_")
+    protocol = describe(args.protocol)
     if args.replay is not None:
         return _replay_source(args.replay, args.speed)
     if args.hid is not None:
@@ -100,15 +101,15 @@ def build_source(args: argparse.Namespace):
         return HidSource(HidSourceConfig(vid, pid, reconnect=policy))
     ports = args.serial
     sites = tuple(s for s in (args.sites or "").split(",") if s) or SENSOR_SITES[:len(ports)]
-    if len(ports) == 1 and protocol == "poseaug":
-        return SerialSource(SerialSourceConfig(ports[0], baudrate=args.baud, reconnect=policy))
+    if len(ports) == 1 and not protocol.single_sensor:
+        return SerialSource(SerialSourceConfig(ports[0], baudrate=args.baud, protocol=protocol.name, reconnect=policy))
     if len(sites) != len(ports):
         raise InputError(None, "sites", f"{len(ports)} ports need {len(ports)} sites, got {list(sites)}")
-    if protocol == "poseaug":
-        raise InputError(None, "serial", "several ports merge single-sensor devices: "
-                                         "pass --protocol bno08x-rvc or witmotion")
-    srcs = [SerialSource(SerialSourceConfig(port, baudrate=args.baud, protocol=protocol, site=site, reconnect=policy,
-                                            rate_hz=100.0 if protocol == "bno08x_rvc" else 60.0))
+    if not protocol.single_sensor:
+        singles = " or ".join(d.cli_name for d in PROTOCOL_TABLE.values() if d.single_sensor)
+        raise InputError(None, "serial", f"several ports merge single-sensor devices: pass --protocol {singles}")
+    srcs = [SerialSource(SerialSourceConfig(port, baudrate=args.baud, protocol=protocol.name, site=site,
+                                            reconnect=policy, rate_hz=protocol.rate_hz))
             for port, site in zip(ports, sites)]
     return srcs[0] if len(srcs) == 1 else MergedSource(srcs)
 
@@ -172,8 +173,7 @@ def _keyboard(pipeline) -> None:
 
 
 # What the reference build and the adapters' sensors send at (docs/hardware.md).
-_DEVICE_BAUDS = ("921600 for the reference ESP32 build, 115200 for a BNO08x in UART-RVC mode, 9600 or 115200 for "
-                 "WitMotion")
+_DEVICE_BAUDS = ", ".join(d.baud_note for d in PROTOCOL_TABLE.values())
 
 
 def _diagnosis(stats: dict, pipeline, args: argparse.Namespace) -> list[str]:

@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol import Decoder, DecoderStats, ImuSample
 from poseaug_stream.stream.protocol.synthetic import synthetic_imu
-from poseaug_stream.stream.sources.link import PROTOCOLS, make_decoder
+from poseaug_stream.stream.protocol_table import PROTOCOL_TABLE, describe, make_decoder
 from tests.stream.test_protocol_adapters import rvc_frame, wit_packet
 
 
@@ -30,7 +31,7 @@ def corrupt_last_byte(frame: bytes) -> bytes:
     return frame[:k] + bytes([frame[k] ^ 0x5A]) + frame[k + 1:]
 
 
-@pytest.mark.parametrize("protocol", PROTOCOLS)
+@pytest.mark.parametrize("protocol", list(PROTOCOL_TABLE))
 def test_valid_frames_in_any_chunking(protocol):
     dec = make_decoder(protocol, site_id=2)
     assert isinstance(dec, Decoder) and type(dec.stats) is DecoderStats
@@ -43,7 +44,7 @@ def test_valid_frames_in_any_chunking(protocol):
     assert dec.pending_bytes == 0
 
 
-@pytest.mark.parametrize("protocol", PROTOCOLS)
+@pytest.mark.parametrize("protocol", list(PROTOCOL_TABLE))
 def test_garbage_never_raises_and_reset_forgets_the_partial_frame(protocol):
     dec = make_decoder(protocol)
     garbage = np.random.default_rng(7).integers(1, 256, 3000, dtype=np.uint8).tobytes()  # no delimiter
@@ -58,7 +59,7 @@ def test_garbage_never_raises_and_reset_forgets_the_partial_frame(protocol):
     assert dec.stats.bytes_in == 3000 + len(first) // 2 + len(data)  # counters kept over reset
 
 
-@pytest.mark.parametrize("protocol", PROTOCOLS)
+@pytest.mark.parametrize("protocol", list(PROTOCOL_TABLE))
 def test_a_bad_checksum_costs_one_sample_and_is_counted(protocol):
     frames = valid_frames(protocol)
     frames[2] = corrupt_last_byte(frames[2])
@@ -66,3 +67,13 @@ def test_a_bad_checksum_costs_one_sample_and_is_counted(protocol):
     out = dec.feed(b"".join(frames))
     assert len(out) == 4 and dec.stats.crc_errors == 1 and dec.stats.frames == 4
     assert dec.stats.frames_seen >= 5  # every candidate frame is seen once, the bad one included
+
+
+def test_the_table_describes_each_protocol_once_and_by_either_spelling():
+    assert [d.cli_name for d in PROTOCOL_TABLE.values()] == ["poseaug", "bno08x-rvc", "witmotion"]
+    assert describe("bno08x-rvc") is describe("bno08x_rvc") is PROTOCOL_TABLE["bno08x_rvc"]
+    rvc, ours = describe("bno08x_rvc"), describe("poseaug")
+    assert (rvc.rate_hz, rvc.baud, rvc.sensors_per_frame, rvc.commands) == (100.0, 115200, 1, False)
+    assert (ours.baud, ours.sensors_per_frame, ours.commands, ours.max_rate_hz) == (921600, None, True, 1000.0)
+    with pytest.raises(InputError, match="protocol"):
+        describe("nmea")

@@ -15,10 +15,11 @@ import tempfile
 from pathlib import Path
 
 from poseaug_stream.errors import InputError
+from poseaug_stream.stream.protocol_table import POSEAUG
 
 log = logging.getLogger(__name__)
 DEFAULT_LINK = "/tmp/poseaug-tty"
-MAX_RATE_HZ = 1000  # the mock and the C virtual_device refuse more (device.MAX_RATE_HZ)
+MAX_RATE_HZ = int(POSEAUG.max_rate_hz)  # the mock and the C virtual_device refuse more (device.MAX_RATE_HZ)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

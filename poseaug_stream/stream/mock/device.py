@@ -44,12 +44,13 @@ from poseaug_stream.stream.protocol.messages import (DEVICE_FLAG_HAS_GYRO, DEVIC
                                                      STATUS_VALID, Ack, AckResult, Command, DeviceInfo,
                                                      MsgType, Status, UnknownFrame, encode_message, imu_payload_raw,
                                                      quantize_imu, sites_to_ids)
+from poseaug_stream.stream.protocol_table import POSEAUG
 
 log = logging.getLogger(__name__)
 
 MOCK_DEVICE_ID = 0x4B434F4D  # "MOCK"
 MOCK_FIRMWARE = (0, 1, 0)
-MAX_RATE_HZ = 1000
+MAX_RATE_HZ = int(POSEAUG.max_rate_hz)
 _DRAIN_BEFORE_UNPLUG_S = 0.02
 
 

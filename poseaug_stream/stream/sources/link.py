@@ -26,17 +26,15 @@ import time
 from dataclasses import dataclass, replace
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.stream.adapters import Bno08xRvcDecoder, WitMotionDecoder
-from poseaug_stream.stream.protocol.base import Decoder
-from poseaug_stream.stream.protocol.decoder import StreamDecoder
 from poseaug_stream.stream.protocol.messages import DeviceInfo, MalformedFrame, MsgType, site_name
+from poseaug_stream.stream.protocol_table import PROTOCOL_TABLE, describe
 from poseaug_stream.stream.sources.base import Arrival, Source, SourceInfo, SourceStats
 from poseaug_stream.stream.sources.commands import CommandChannel
 
 log = logging.getLogger(__name__)
 
 #: Byte protocols a link can carry: ours, or a commodity sensor's (one sensor per link).
-PROTOCOLS = ("poseaug", "bno08x_rvc", "witmotion")
+PROTOCOLS = tuple(PROTOCOL_TABLE)
 
 
 class LinkLost(Exception):
@@ -77,32 +75,21 @@ class ReconnectPolicy:
             raise ValueError("need 0 < initial_s <= max_s, factor >= 1 and connect_timeout_s >= 0")
 
 
-def make_decoder(protocol: str, site_id: int = 0) -> Decoder:
-    """A fresh byte decoder for ``protocol`` (see :data:`PROTOCOLS`)."""
-    if protocol == "poseaug":
-        return StreamDecoder(yield_malformed=True)
-    if protocol == "bno08x_rvc":
-        return Bno08xRvcDecoder(site_id)
-    if protocol == "witmotion":
-        return WitMotionDecoder(site_id)
-    raise InputError(None, "protocol", f"must be one of {PROTOCOLS}, got {protocol!r}")
-
-
 class LinkSource(Source):
     """A :class:`Source` over a byte link; subclasses implement the four ``_link_*`` methods."""
 
     def __init__(self, info: SourceInfo, protocol: str = "poseaug", site_id: int = 0,
                  reconnect: ReconnectPolicy = ReconnectPolicy(), start_streaming: bool = True):
         super().__init__()
-        if protocol not in PROTOCOLS:
-            raise InputError(info.name, "protocol", f"must be one of {PROTOCOLS}, got {protocol!r}")
+        self.description = describe(protocol, info.name)
+        protocol = self.description.name
         self._info = replace(info, protocol=protocol)
         self.protocol = protocol
         self.site_id = int(site_id)
         self.reconnect = reconnect
-        self.start_streaming = start_streaming and protocol == "poseaug"
+        self.start_streaming = start_streaming and self.description.commands
         self._stats = SourceStats()
-        self._decoder = make_decoder(protocol, self.site_id)
+        self._decoder = self.description.new_decoder(self.site_id)
         self._decoder.sequence.rate_hz = self._info.rate_hz  # sizes outages beyond the seq range
         self._up = False
         self._link_no = -1

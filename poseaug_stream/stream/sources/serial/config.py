@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES, SITE_IDS
-from poseaug_stream.stream.sources.link import PROTOCOLS, ReconnectPolicy
+from poseaug_stream.stream.protocol_table import describe
+from poseaug_stream.stream.sources.link import ReconnectPolicy
 
 
 @dataclass(frozen=True)
@@ -18,8 +19,9 @@ class SerialSourceConfig:
             pyserial URL (``loop://``, ``spy://...``, ``socket://host:port``).
         baudrate: 921600 by default: six sensors with gyro at 60 Hz need 87.6 kbit/s
             (PROTOCOL.md 3.1) and 200 Hz needs 292 kbit/s; ptys ignore it.
-        protocol: "poseaug", "bno08x_rvc" (115200 baud, 100 Hz) or "witmotion".
-        site: the sensor's site for single-sensor adapters (ignored for "poseaug").
+        protocol: a name of :data:`~poseaug_stream.stream.protocol_table.PROTOCOL_TABLE`
+            ("poseaug", "bno08x_rvc" (115200 baud, 100 Hz) or "witmotion").
+        site: the sensor's site for single-sensor protocols (ignored for "poseaug").
         sites: the sites expected before the device says (``device_info``) for "poseaug".
         rate_hz: the nominal rate until the device says.
         start_streaming: send ``cmd_get_info`` and ``cmd_start`` on every (re)connection.
@@ -38,8 +40,7 @@ class SerialSourceConfig:
     def __post_init__(self) -> None:
         if not self.port:
             raise InputError(None, "port", "empty serial port name")
-        if self.protocol not in PROTOCOLS:
-            raise InputError(self.port, "protocol", f"must be one of {PROTOCOLS}, got {self.protocol!r}")
+        describe(self.protocol, self.port)  # an unknown protocol is an InputError naming the port
         if self.baudrate <= 0:
             raise InputError(self.port, "baudrate", f"must be > 0, got {self.baudrate}")
         if self.rate_hz <= 0:

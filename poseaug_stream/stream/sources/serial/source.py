@@ -16,6 +16,7 @@ import termios
 import serial
 
 from poseaug_stream.stream.protocol.messages import SITE_IDS
+from poseaug_stream.stream.protocol_table import describe
 from poseaug_stream.stream.sources.base import SourceInfo
 from poseaug_stream.stream.sources.link import LinkLost, LinkSource
 from poseaug_stream.stream.sources.serial.config import SerialSourceConfig
@@ -30,10 +31,10 @@ class SerialSource(LinkSource):
 
     def __init__(self, config: SerialSourceConfig):
         self.config = config
-        sites = config.sites if config.protocol == "poseaug" else (config.site,)
-        rate = config.rate_hz
-        info = SourceInfo(name=f"serial:{config.port}", kind="serial", sites=tuple(sites), rate_hz=rate,
-                          protocol=config.protocol, has_gyro=None if config.protocol == "poseaug" else False)
+        protocol = describe(config.protocol, config.port)
+        sites = (config.site,) if protocol.single_sensor else config.sites
+        info = SourceInfo(name=f"serial:{config.port}", kind="serial", sites=tuple(sites), rate_hz=config.rate_hz,
+                          protocol=protocol.name, has_gyro=protocol.has_gyro)
         super().__init__(info, protocol=config.protocol, site_id=SITE_IDS[config.site], reconnect=config.reconnect,
                          start_streaming=config.start_streaming)
         self._port = None
