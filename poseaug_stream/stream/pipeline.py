@@ -46,6 +46,7 @@ from poseaug_stream.stream.protocol.messages import SENSOR_SITES, Command, ImuSa
 from poseaug_stream.stream.sample_check import unusable_quaternions
 from poseaug_stream.stream.sensor_flags import SensorFlags
 from poseaug_stream.stream.sinks.base import Sink
+from poseaug_stream.stream.sinks.description import BASE_OUTPUTS, StreamDescription
 from poseaug_stream.stream.sources.base import Arrival, Source
 from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, fill_samples, missing_samples
 
@@ -394,14 +395,27 @@ class Pipeline:
 
     # -- running ---------------------------------------------------------------------------------
 
+    def description(self) -> StreamDescription:
+        """What the sinks are opened with: the stream as known before the source connects."""
+        info = self.source.info
+        outputs = BASE_OUTPUTS + (("model_input",) if self._full_body else ()) + (
+            ("pose",) if self.estimator is not None else ())
+        return StreamDescription(sites=self.sites, rate_hz=float(self._rate()), protocol=info.protocol,
+                                 source=info.as_json(), estimator=getattr(self.estimator, "name", None),
+                                 outputs=outputs, live_stats=self.live_stats, calibration=lambda: self.calibration)
+
     def open(self) -> None:
+        if self.sinks:
+            sinks = tuple(self.sinks)
+
+            def raw_listener(data: bytes) -> None:
+                for sink in sinks:
+                    sink.write_raw(data)
+
+            self.source.raw_listener = raw_listener
+        description = self.description()
         for sink in self.sinks:
-            sink.bind(self)
-        raw = [s for s in self.sinks if hasattr(s, "write_raw")]
-        if raw:
-            self.source.raw_listener = lambda data: [s.write_raw(data) for s in raw]
-        for sink in self.sinks:
-            sink.open()
+            sink.open(description)
         self.source.connect()
         if self.config.realtime:
             from poseaug_stream.stream.realtime import request_realtime

@@ -1,11 +1,12 @@
 """The sink interface: where pipeline outputs go (programs, files, network, screen).
 
-Same lifecycle as sources: ``open()`` / ``close()`` / ``is_open``, a context manager, and
-:class:`~poseaug_stream.errors.NotConnectedError` when written to while closed. ``write(out)``
-gets every :class:`~poseaug_stream.stream.pipeline.PoseOutput` in order (filled frames included,
-``out.filled`` set). Sinks that want the raw byte stream implement ``write_raw(bytes)``; sinks
-that show counters get the pipeline through ``bind(pipeline)`` before ``open()``; ``check()``
-reports early what would make ``open()`` fail.
+The lifecycle of sources: ``open(description)`` / ``close()`` / ``is_open``, a context manager,
+and :class:`~poseaug_stream.errors.NotConnectedError` when written to while closed.
+``open`` receives the :class:`~.description.StreamDescription` of what will come (sites, rate,
+protocol, model outputs, the run's live counters and calibration), kept as ``self.description``.
+``write(out)`` gets every :class:`~poseaug_stream.stream.pipeline.PoseOutput` in order (filled
+frames included, ``out.filled`` set); ``write_raw(bytes)`` every chunk the source read (the
+default ignores it); ``check()`` reports early what would make ``open()`` fail.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import abc
 
 from poseaug_stream.errors import NotConnectedError
+from poseaug_stream.stream.sinks.description import StreamDescription
 
 
 class Sink(abc.ABC):
@@ -22,22 +24,23 @@ class Sink(abc.ABC):
 
     def __init__(self) -> None:
         self._open_flag = False
+        self.description: StreamDescription | None = None
 
     @property
     def is_open(self) -> bool:
         return self._open_flag
-
-    def bind(self, pipeline) -> None:
-        """Called by the pipeline before ``open()``; the default ignores it."""
 
     def check(self) -> None:
         """Raise now what would make ``open()`` fail for certain (a missing extra, no display for
         a viewer), so a command can say it before loading a model or opening a device. The
         default has nothing to check."""
 
-    def open(self) -> None:
+    def open(self, description: StreamDescription | None = None) -> None:
+        """Start writing the stream ``description`` describes (None: a sink used on its own, which
+        then falls back to its constructor's settings)."""
         if self._open_flag:
             return
+        self.description = description
         self._open()
         self._open_flag = True
 
@@ -53,6 +56,9 @@ class Sink(abc.ABC):
         if not self._open_flag:
             raise NotConnectedError(f"{self.name}: write() before open() (or after close())")
         self._write(out)
+
+    def write_raw(self, data: bytes) -> None:
+        """A chunk of the raw byte stream, as read (before decoding); the default ignores it."""
 
     def _open(self) -> None:
         pass

@@ -49,8 +49,8 @@ def default_outlet(name: str, rate_hz: float, source_id: str):
 
 
 class LslSink(Sink):
-    """Pushes every pose to an LSL outlet; ``outlet_factory(name, rate, source_id) -> (outlet,
-    clock)`` is injectable (tests)."""
+    """Pushes every pose to an LSL outlet at the stream's rate (``rate_hz`` when opened without a
+    description); ``outlet_factory(name, rate, source_id) -> (outlet, clock)`` is injectable (tests)."""
 
     name = "lsl"
 
@@ -63,10 +63,9 @@ class LslSink(Sink):
         self._clock = None
         self.samples_pushed = 0
 
-    def bind(self, pipeline) -> None:
-        self.rate_hz = float(pipeline.config.rate_hz or pipeline.source.info.rate_hz)
-
     def _open(self) -> None:
+        if self.description is not None:
+            self.rate_hz = float(self.description.rate_hz)
         self._outlet, self._clock = self._factory(self.stream_name, self.rate_hz, self.source_id)
 
     def _close(self) -> None:

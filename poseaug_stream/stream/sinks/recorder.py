@@ -253,14 +253,13 @@ class Recorder(Sink):
         self._num_sensors: int | None = None
         self.frames_written = 0
 
-    def bind(self, pipeline) -> None:
-        self.meta.setdefault("sites", list(pipeline.sites))
-        self.meta.setdefault("rate_hz", float(pipeline.config.rate_hz or pipeline.source.info.rate_hz))
-        self.meta.setdefault("source", pipeline.source.info.as_json())
-        self.meta.setdefault("estimator", getattr(pipeline.estimator, "name", None))
-        self._pipeline = pipeline
-
     def _open(self) -> None:
+        d = self.description
+        if d is not None:
+            self.meta.setdefault("sites", list(d.sites))
+            self.meta.setdefault("rate_hz", float(d.rate_hz))
+            self.meta.setdefault("source", dict(d.source))
+            self.meta.setdefault("estimator", d.estimator)
         self.meta.setdefault("sites", [])
         self.meta.setdefault("rate_hz", 60.0)
         self.meta["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
@@ -385,7 +384,7 @@ class Recorder(Sink):
 
     def _meta_json(self) -> dict:
         meta = dict(self.meta)
-        pipe = getattr(self, "_pipeline", None)
-        if pipe is not None and pipe.calibration is not None:
-            meta["calibration"] = pipe.calibration.as_json()
+        cal = self.description.calibration() if self.description is not None else None
+        if cal is not None:
+            meta["calibration"] = cal.as_json()
         return meta

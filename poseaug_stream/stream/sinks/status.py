@@ -26,7 +26,8 @@ def format_status(stats: dict, extra: str = "") -> str:
 
 
 class StatusLine(Sink):
-    """Writes :func:`format_status` of the bound pipeline to ``stream`` (stderr)."""
+    """Writes :func:`format_status` of the stream's live counters (from the description it is
+    opened with) to ``stream`` (stderr)."""
 
     name = "status"
 
@@ -37,15 +38,11 @@ class StatusLine(Sink):
         self.period = 1.0 / hz
         self.log_every_s = log_every_s
         self.extra = extra
-        self._pipeline = None
         self._last = 0.0
         self.lines = 0
 
-    def bind(self, pipeline) -> None:
-        self._pipeline = pipeline
-
     def _line(self) -> str:
-        stats = self._pipeline.live_stats() if self._pipeline is not None else {}
+        stats = self.description.live_stats() if self.description is not None else {}
         return format_status(stats, self.extra() if self.extra else "")
 
     def _write(self, out) -> None:
@@ -61,6 +58,6 @@ class StatusLine(Sink):
 
     def _close(self) -> None:
         tty = getattr(self.stream, "isatty", lambda: False)()
-        if self._pipeline is not None:
+        if self.description is not None:
             self.stream.write(("\r" if tty else "") + self._line() + ("\x1b[K\n" if tty else "\n"))
             self.stream.flush()
