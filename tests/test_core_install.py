@@ -30,7 +30,8 @@ pytestmark = pytest.mark.slow
 # What pip prints when the index is out of reach (no network, no DNS, a proxy refusing; "from
 # versions: none" for setuptools or numpy, which always have versions there), as opposed to a
 # real install failure, which fails the test.
-_OFFLINE = ("(from versions: none)", "NewConnectionError", "Failed to establish a new connection", "Temporary failure in name resolution",
+_OFFLINE = ("(from versions: none)", "NewConnectionError", "Failed to establish a new connection",
+            "Temporary failure in name resolution",
             "Name or service not known", "Network is unreachable", "ConnectTimeoutError", "ReadTimeoutError",
             "ProxyError", "Could not fetch URL", "Connection refused")
 
@@ -91,7 +92,7 @@ def test_mock_device_and_stream_from_the_core_install(core_venv, tmp_path):
         end = time.monotonic() + 30
         while time.monotonic() < end and not link.is_symlink() and mock.poll() is None:
             time.sleep(0.02)
-        assert link.is_symlink(), f"the mock device did not create its link: {mock.stderr.read() if mock.poll() else ''}"
+        assert link.is_symlink(), f"no link from the mock device: {mock.stderr.read() if mock.poll() else ''}"
         # a non-editable install has no models/ beside it: the shipped model is named explicitly
         stream = subprocess.run([poseaug, "stream", "--serial", str(link), "--model", str(DEFAULT_MODEL),
                                  "--seconds", "2", "--stats-json", str(tmp_path / "stats.json"), "--quiet"],

@@ -53,7 +53,8 @@ def test_the_scanner_sees_lazy_relative_and_from_imports(tmp_path):
     assert names == ["numpy", "poseaug_stream.mocap", "poseaug_stream.mocap.evaluate",
                      "poseaug_stream.mocap.evaluate.aggregate", "poseaug_stream.mocap.model",
                      "poseaug_stream.stream", "poseaug_stream.stream.session_eval", "torch.nn"]
-    assert [_is_under(n, TRAINING) for n in ("torch.nn", "torchvision", "poseaug_stream.mocapx")] == [True, False, False]
+    under = [_is_under(n, TRAINING) for n in ("torch.nn", "torchvision", "poseaug_stream.mocapx")]
+    assert under == [True, False, False]
 
 
 def test_stream_imports_no_training_code():
