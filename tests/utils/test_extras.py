@@ -9,9 +9,11 @@ import sys
 
 import pytest
 
+from poseaug_stream.data.motion import save_motion
 from poseaug_stream.errors import MissingExtraError
 from poseaug_stream.utils.extras import EXTRA_OF_MODULE, missing_extra
 from tests.conftest import REPO_ROOT
+from tests.stream.live_helpers import tpose_motion
 
 try:
     import tomllib
@@ -80,10 +82,7 @@ def _run_without(blocked: str, *argv: str) -> subprocess.CompletedProcess:
     ("pinocchio,proxsuite", "physics", "pin", ["physics", "optimize", "{tmp}/walk.npz", "-o", "{tmp}/phys.npz"]),
 ])
 def test_a_command_of_a_missing_extra_is_one_line_and_exit_2(tmp_path, blocked, extra, package, argv):
-    from poseaug_stream.data.procedural import generate_motion
-    from poseaug_stream.data.motion import save_motion
-
-    save_motion(tmp_path / "walk.npz", generate_motion("walk", seconds=1, seed=0))
+    save_motion(tmp_path / "walk.npz", tpose_motion(1.0))
     (tmp_path / "model.pt").write_bytes(b"")
     out = _run_without(blocked, *[a.format(tmp=tmp_path) for a in argv])
     assert out.returncode == 2, out.stderr
@@ -93,10 +92,7 @@ def test_a_command_of_a_missing_extra_is_one_line_and_exit_2(tmp_path, blocked, 
 
 def test_another_missing_module_is_not_an_install_hint(tmp_path):
     """A module of our own (or of no extra) that fails to import is a bug: its traceback stays whole."""
-    from poseaug_stream.data.procedural import generate_motion
-    from poseaug_stream.data.motion import save_motion
-
-    save_motion(tmp_path / "walk.npz", generate_motion("walk", seconds=1, seed=0))
+    save_motion(tmp_path / "walk.npz", tpose_motion(1.0))
     out = _run_without("poseaug_stream.imu.synth", "imu", "synth", str(tmp_path / "walk.npz"),
                        "-o", str(tmp_path / "i.npz"))
     assert out.returncode == 1
