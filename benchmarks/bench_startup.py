@@ -78,7 +78,7 @@ def _stream_rss_mb(prelude: str, replay: Path) -> float:
 
 
 def _replay_file(folder: Path) -> Path:
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.data.imu_sequence import save_imu
     from poseaug_stream.imu.synth import synthesize_imu
 

@@ -98,7 +98,7 @@ def main() -> int:
     ap.add_argument("--runs", default="default,realtime", help="python-writer runs: default and/or realtime")
     args = ap.parse_args()
 
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.stream.mock.harness import run_session
     from poseaug_stream.stream.mock.scenario import capture_session, inertial_frame, random_mounting
 

@@ -46,7 +46,7 @@ def build_test_sets(work: Path, shared_mocap: Path, ds2: Path | None) -> dict[st
     """Rebuild each test set from its recipe under ``work``; returns name -> dataset folder."""
     from poseaug_stream.data.corpus import load_corpus_config
     from poseaug_stream.data.dataset import build_dataset
-    from poseaug_stream.data.generated_set import generate_dataset
+    from poseaug_stream.data.procedural_dataset import generate_dataset
 
     sets = {"generated": generate_dataset(work / "generated", minutes=60.0, seed=0, progress=False).root}
     for name, folder, config in (("bandai_ds1", shared_mocap / "bandai_namco_ds1", "corpus_bandai_ds1.toml"),

@@ -68,7 +68,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.stream.inference import load_estimator
     from poseaug_stream.stream.mock.faults import FaultConfig
     from poseaug_stream.stream.mock.harness import run_session

@@ -37,7 +37,7 @@ def run_demo(out_dir: str | Path, kinds: list[str], seconds: float = 10.0, seed:
              speed: float = 1.0, model: str | Path | None = None, echo=print, realtime: bool = False) -> dict:
     """Run the demo into ``out_dir`` and return the summary dict (``text`` holds the printable part).
     ``echo`` prints live progress (calibration prompts, the status line)."""
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.data.motion import save_motion
     from poseaug_stream.imu.noise import NoiseConfig, add_imu_noise
     from poseaug_stream.imu.plot import plot_imu

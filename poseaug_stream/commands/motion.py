@@ -55,7 +55,7 @@ def register(groups) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.data.motion import save_motion
 
     motion = generate_motion(args.kind, seconds=args.seconds, seed=args.seed, speed=args.speed,
@@ -66,7 +66,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _kinds(args: argparse.Namespace) -> int:
-    from poseaug_stream.data.generated import GENERATED_KINDS
+    from poseaug_stream.data.procedural import GENERATED_KINDS
 
     print("\n".join(GENERATED_KINDS))
     return 0

@@ -265,7 +265,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from poseaug_stream.data.generated_set import generate_dataset
+    from poseaug_stream.data.procedural_dataset import generate_dataset
 
     index = generate_dataset(args.output, args.minutes, args.seed, split=tuple(args.split), progress=not args.no_progress)
     counts = ", ".join(f"{s} {len(index.files(s))} ({index.duration_s(s) / 60:.1f} min)" for s in ("train", "val", "test"))

@@ -1,4 +1,5 @@
-"""Motion data: the MotionSequence record, its file format, importers, resampling, generated motion."""
+"""Motion data: the MotionSequence and ImuSequence records, their file formats, importers, resampling,
+procedural motion (``procedural``: the built-in generator) and its datasets (``procedural_dataset``)."""
 
 from poseaug_stream.data.motion import MotionSequence, load_motion, save_motion
 

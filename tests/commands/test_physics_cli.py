@@ -12,7 +12,7 @@ from poseaug_stream.data.motion import load_motion, save_motion
 
 @pytest.fixture
 def walk_file(tmp_path):
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     path = tmp_path / "walk.npz"
     save_motion(path, generate_motion("walk", seconds=1.0, seed=0))

@@ -55,7 +55,7 @@ def _left(sid: int, within_s: float = 3.0) -> list[str]:
 
 def test_physics_batch_stops_on_sigterm_and_resumes(tmp_path):
     from poseaug_stream.augment.physics.executors import is_optimized
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     inputs = []
     for k in range(16):

@@ -132,7 +132,7 @@ def test_cli_build_with_config_writes_summary_and_resumes(tmp_path, ds2_like, ca
 
 def test_merge_keeps_each_parts_split_and_copies_nothing(tmp_path, ds2_like, capsys):
     from poseaug_stream.data.dataset_merge import merge_datasets, parse_part
-    from poseaug_stream.data.generated_set import generate_dataset
+    from poseaug_stream.data.procedural_dataset import generate_dataset
 
     a = build_dataset([ds2_like], tmp_path / "a", progress=False)
     b = generate_dataset(tmp_path / "b", minutes=1.0, seed=0, progress=False)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from poseaug_stream.data.bvh.quality import sole_heights
-from poseaug_stream.data.generated import generate_motion
+from poseaug_stream.data.procedural import generate_motion
 from poseaug_stream.data.plot_motion import floor_lift_m, motion_figure, plot_motion
 
 

@@ -28,7 +28,7 @@ def swing_motion(seconds: float = 4.0, seed: int = 0, fps: float = 60.0) -> Moti
 
 def write_swing_dataset(root: Path, n: int = 10, seconds: float = 4.0, split=(0.6, 0.2, 0.2)) -> Path:
     """A dataset folder of ``n`` swing motions (via the generated-set index writer)."""
-    from poseaug_stream.data.generated_set import write_motion_dataset
+    from poseaug_stream.data.procedural_dataset import write_motion_dataset
 
     write_motion_dataset(root, [swing_motion(seconds, seed=s) for s in range(n)], seed=0, split=split)
     return root

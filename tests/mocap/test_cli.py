@@ -8,7 +8,7 @@ import pytest
 
 from poseaug_stream.cli import main
 from poseaug_stream.data.dataset import load_dataset
-from poseaug_stream.data.generated_set import plan_clips
+from poseaug_stream.data.procedural_dataset import plan_clips
 from tests.mocap.helpers import write_swing_dataset
 
 

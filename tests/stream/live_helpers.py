@@ -18,7 +18,7 @@ def tpose_motion(seconds: float = 4.0, fps: float = 60.0) -> MotionSequence:
 
 def walk_imu(seconds: float = 4.0, seed: int = 0) -> ImuSequence:
     """Sensor-frame virtual IMUs of a generated walk (six sites, gyro)."""
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     return synthesize_imu(generate_motion("walk", seconds=seconds, seed=seed), frame="sensor")
 

@@ -27,7 +27,7 @@ def _random_rotations(rng, n, max_deg=180.0):
 @pytest.mark.parametrize("up", ["y", "z"])
 @pytest.mark.parametrize("noise", ["none", "realistic"])
 def test_flow_recovers_known_mountings_within_one_degree(up, noise):
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     mount = random_mounting(seed=4, max_deg=45.0)
     r_ig = inertial_frame(211.0, up)

@@ -102,7 +102,7 @@ def test_sensors_in_another_order_are_put_in_site_order():
 
 
 def test_guided_calibration_runs_first_then_the_model_starts_fresh():
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     session = capture_session([generate_motion("walk", seconds=2, seed=3)], random_mounting(2),
                               inertial_frame(80.0, "z"), seed=1)

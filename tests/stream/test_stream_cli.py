@@ -66,7 +66,7 @@ def test_mock_device_and_stream_commands(tmp_path):
 
 
 def test_stream_calibrates_and_saves_the_calibration(tmp_path, capsys):
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.stream.calibration import angle_deg, load_calibration
     from poseaug_stream.stream.mock.scenario import capture_session, inertial_frame, random_mounting
 

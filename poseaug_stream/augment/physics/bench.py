@@ -33,7 +33,7 @@ def benchmark_motion(seconds: float = 10.0, seed: int = 0, jitter_rad: float = 0
     from poseaug_stream.body.rotations import axis_angle_to_matrix
 
     try:
-        from poseaug_stream.data.generated import generate_motion
+        from poseaug_stream.data.procedural import generate_motion
 
         base = generate_motion("walk", seconds=seconds, seed=seed)
     except ImportError:
@@ -50,7 +50,7 @@ def stairs_figure(path, seconds: float = 6.0, seed: int = 0, config: PhysicsConf
     Returns how much vertical force each foot gets in and out of its kinematic contact."""
     from poseaug_stream.augment.physics.optimize import optimize_motion
     from poseaug_stream.augment.physics.plot import foot_vertical_forces, plot_forces
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     motion = generate_motion("stairs_up", seconds=seconds, seed=seed)
     result = optimize_motion(motion, config)

@@ -9,7 +9,7 @@ validation set (model selection of TransPose, validation of the VAE) and ``test`
   sequence files with the splits given by their *style* (the basic set is a few styles of a few
   contents; the test set other styles of the same contents). Clip names are
   ``dataset-1_{content}_{style}_{id}``; contents and styles hold ``-`` but never ``_``.
-* ``generated``: :func:`~poseaug_stream.data.generated_set.generate_dataset` with its split by clip.
+* ``generated``: :func:`~poseaug_stream.data.procedural_dataset.generate_dataset` with its split by clip.
 * ``dataset``: an existing dataset folder, used as it is.
 """
 
@@ -112,7 +112,7 @@ def prepare_data(settings: DataSettings, cache: str | Path, progress: bool = Tru
     if settings.kind == "bandai":
         index, info = _bandai(settings, cache, progress)
     elif settings.kind == "generated":
-        from poseaug_stream.data.generated_set import generate_dataset
+        from poseaug_stream.data.procedural_dataset import generate_dataset
 
         index = generate_dataset(cache / "generated", settings.minutes, settings.seed, split=settings.split,
                                  progress=progress)

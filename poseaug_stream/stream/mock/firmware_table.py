@@ -24,7 +24,7 @@ TABLE_SEED = 0
 def motion_table_recording(seconds: float = TABLE_SECONDS, rate_hz: int = TABLE_RATE_HZ,
                            seed: int = TABLE_SEED) -> DeviceRecording:
     """The table as wire integers (six sensors in the protocol's site order, with gyro)."""
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.imu.synth import synthesize_imu
 
     motion = generate_motion(TABLE_KIND, seconds=seconds, seed=seed, fps=float(rate_hz))

@@ -88,7 +88,7 @@ def capture_session(clips: list[MotionSequence], mounting: np.ndarray, r_ig: np.
     During "align" the reference sensor is held with its axes on G's (plus a hand tremor of
     ``tremor_deg`` RMS), the others are on a standing body.
     """
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     fps = clips[0].fps if clips else 60.0
     stand = generate_motion("stand", seconds=align_s, seed=seed, fps=fps)

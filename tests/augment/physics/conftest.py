@@ -42,6 +42,6 @@ def body():
 
 @pytest.fixture(scope="session")
 def generate():
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     return generate_motion

@@ -17,7 +17,7 @@ from poseaug_stream.augment.physics.plot import (
     plot_forces,
     vertical_support,
 )
-from poseaug_stream.data.generated import generate_motion
+from poseaug_stream.data.procedural import generate_motion
 from poseaug_stream.errors import InputError
 
 

@@ -24,7 +24,7 @@ from poseaug_stream.augment.train_vae import train_vae
 from poseaug_stream.augment.vae import load_vae, save_vae
 from poseaug_stream.data.bvh import write_bvh
 from poseaug_stream.data.dataset import load_dataset
-from poseaug_stream.data.generated_set import write_motion_dataset
+from poseaug_stream.data.procedural_dataset import write_motion_dataset
 from poseaug_stream.mocap.experiment.arms import Source
 from poseaug_stream.mocap.experiment.report import paired_change
 from poseaug_stream.mocap.experiment.runner import StudyRunner, StudyState

@@ -1,4 +1,5 @@
-"""Datasets of generated motion (no third-party data, no licence), in the dataset folder format.
+"""Datasets of procedural motion (:mod:`poseaug_stream.data.procedural`: no third-party data, no licence),
+in the dataset folder format.
 
 ``generate_dataset(out_dir, minutes, seed)`` plans clips of every generated kind (``mixed``
 takes :data:`MIXED_SHARE` of the time, the rest is shared by the named kinds, weighted by
@@ -115,7 +116,7 @@ def write_motion_dataset(out_dir: str | Path, motions: Iterable[MotionSequence],
 
 
 def _generate_one(plan: ClipPlan) -> MotionSequence:
-    from poseaug_stream.data.generated import generate_motion
+    from poseaug_stream.data.procedural import generate_motion
 
     m = generate_motion(plan.kind, seconds=plan.seconds, seed=plan.seed, speed=plan.speed, height_m=plan.height_m)
     m.name = plan.id

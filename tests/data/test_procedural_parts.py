@@ -7,13 +7,13 @@ import pytest
 
 from poseaug_stream.body.kinematics import forward_kinematics
 from poseaug_stream.body.skeleton import load_skeleton
-from poseaug_stream.data.generated import curves
-from poseaug_stream.data.generated.feet import FootGeometry, Step, build_feet_track
-from poseaug_stream.data.generated.gait import (RoutePose, StepParams, arc_poses, gait_times, route_placements,
+from poseaug_stream.data.procedural import curves
+from poseaug_stream.data.procedural.feet import FootGeometry, Step, build_feet_track
+from poseaug_stream.data.procedural.gait import (RoutePose, StepParams, arc_poses, gait_times, route_placements,
                                                 steps_from_placements)
-from poseaug_stream.data.generated.plan import concatenate, stance_frame, transformed
-from poseaug_stream.data.generated.style import Context, draw_style, kind_rng
-from poseaug_stream.data.generated.upper import ArmPose, upper_body
+from poseaug_stream.data.procedural.plan import concatenate, stance_frame, transformed
+from poseaug_stream.data.procedural.style import Context, draw_style, kind_rng
+from poseaug_stream.data.procedural.upper import ArmPose, upper_body
 
 FPS = 60.0
 
@@ -162,7 +162,7 @@ def test_arc_turns_by_the_angle():
 # --- plans -----------------------------------------------------------------------------------
 
 def test_transform_and_concatenate_keep_the_seam(skeleton, foot):
-    from poseaug_stream.data.generated.in_place import stand
+    from poseaug_stream.data.procedural.in_place import stand
 
     a = stand(_ctx(skeleton, foot, 2.0, 1))
     b = stand(_ctx(skeleton, foot, 2.0, 2))

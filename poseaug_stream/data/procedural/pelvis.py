@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from poseaug_stream.body.ik import axis_rotation
-from poseaug_stream.data.generated.curves import gaussian_smooth
-from poseaug_stream.data.generated.feet import FeetTrack, FootGeometry, Step
+from poseaug_stream.data.procedural.curves import gaussian_smooth
+from poseaug_stream.data.procedural.feet import FeetTrack, FootGeometry, Step
 
 _Y = np.array([0.0, 1.0, 0.0])
 _X = np.array([1.0, 0.0, 0.0])

@@ -14,11 +14,11 @@ from typing import Callable
 import numpy as np
 
 from poseaug_stream.body.skeleton import load_skeleton
-from poseaug_stream.data.generated import in_place, locomotion, mixed, sit, stairs
-from poseaug_stream.data.generated.feet import FootGeometry
-from poseaug_stream.data.generated.plan import BodyPlan, transformed
-from poseaug_stream.data.generated.solve import solve_plan
-from poseaug_stream.data.generated.style import Context, draw_style, kind_rng
+from poseaug_stream.data.procedural import in_place, locomotion, mixed, sit, stairs
+from poseaug_stream.data.procedural.feet import FootGeometry
+from poseaug_stream.data.procedural.plan import BodyPlan, transformed
+from poseaug_stream.data.procedural.solve import solve_plan
+from poseaug_stream.data.procedural.style import Context, draw_style, kind_rng
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError
 

@@ -16,20 +16,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poseaug_stream.data.generated.curves import gaussian_smooth, window
-from poseaug_stream.data.generated.feet import FeetTrack, Step, Terrain, build_feet_track, flat_terrain
-from poseaug_stream.data.generated.pelvis import (forward_offsets, heading_from_feet, left_of, pelvis_height,
+from poseaug_stream.data.procedural.curves import gaussian_smooth, window
+from poseaug_stream.data.procedural.feet import FeetTrack, Step, Terrain, build_feet_track, flat_terrain
+from poseaug_stream.data.procedural.pelvis import (forward_offsets, heading_from_feet, left_of, pelvis_height,
                                                   pelvis_rotation, pelvis_xz_from_steps, stepping_activity)
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.style import Context
-from poseaug_stream.data.generated.upper import ArmPose, upper_body
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.style import Context
+from poseaug_stream.data.procedural.upper import ArmPose, upper_body
 
 SETTLE_S = 0.6  # standing still at both ends of a stepping kind (lets the pelvis settle)
 
 
 @dataclass
 class Placement:
-    """A foot placement in a route (see :class:`~poseaug_stream.data.generated.feet.Step`);
+    """A foot placement in a route (see :class:`~poseaug_stream.data.procedural.feet.Step`);
     ``swing_s`` is the duration of the swing that ends here."""
 
     side: int
@@ -86,7 +86,7 @@ class StepParams:
     """Timing and swing shape of one step: ``step_s`` after the previous landing, duty factor
     (the planted-flat share of the time between two landings of the foot), sole clearance (m),
     push-off and pre-landing pitch (rad), lead profile, clearance peak and roll fractions
-    (see :class:`~poseaug_stream.data.generated.feet.Step`)."""
+    (see :class:`~poseaug_stream.data.procedural.feet.Step`)."""
 
     step_s: float
     duty: float

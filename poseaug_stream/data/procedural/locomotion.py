@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.data.generated.curves import minjerk
-from poseaug_stream.data.generated.gait import (SETTLE_S, GaitBody, RoutePose, StepParams, arc_poses, gait_body,
+from poseaug_stream.data.procedural.curves import minjerk
+from poseaug_stream.data.procedural.gait import (SETTLE_S, GaitBody, RoutePose, StepParams, arc_poses, gait_body,
                                                 route_placements, steps_from_placements)
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.style import Context
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.style import Context
 
 WALK_CADENCE_HZ = 1.8
 WALK_STRIDE_M = 1.3

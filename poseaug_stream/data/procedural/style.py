@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poseaug_stream.body.skeleton import Skeleton
-from poseaug_stream.data.generated.feet import FootGeometry
+from poseaug_stream.data.procedural.feet import FootGeometry
 
 
 @dataclass(frozen=True)

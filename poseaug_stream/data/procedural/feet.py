@@ -18,7 +18,7 @@ import numpy as np
 
 from poseaug_stream.body.ik import axis_rotation
 from poseaug_stream.body.skeleton import Skeleton
-from poseaug_stream.data.generated.curves import envelope, minjerk, skewed_window, smooth_abs, window, wrap_angle
+from poseaug_stream.data.procedural.curves import envelope, minjerk, skewed_window, smooth_abs, window, wrap_angle
 
 ANKLES = (7, 8)
 TOES = (10, 11)

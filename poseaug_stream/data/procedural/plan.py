@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from poseaug_stream.body.ik import axis_rotation
-from poseaug_stream.data.generated.feet import FeetTrack
+from poseaug_stream.data.procedural.feet import FeetTrack
 
 _Y = np.array([0.0, 1.0, 0.0])
 

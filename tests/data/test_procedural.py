@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from poseaug_stream.body.skeleton import load_skeleton
-from poseaug_stream.data.generated import GENERATED_KINDS, generate_motion, normalise_kind
+from poseaug_stream.data.procedural import GENERATED_KINDS, generate_motion, normalise_kind
 from poseaug_stream.data.motion import MotionSequence, load_motion, save_motion
 from poseaug_stream.errors import InputError
 

@@ -14,9 +14,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from poseaug_stream.data.generated import in_place, locomotion, sit, stairs
-from poseaug_stream.data.generated.plan import BodyPlan, concatenate, stance_frame, transformed
-from poseaug_stream.data.generated.style import Context
+from poseaug_stream.data.procedural import in_place, locomotion, sit, stairs
+from poseaug_stream.data.procedural.plan import BodyPlan, concatenate, stance_frame, transformed
+from poseaug_stream.data.procedural.style import Context
 
 # kind -> (builder, relative weight, shortest and longest segment in seconds)
 SEGMENTS = {
@@ -59,7 +59,7 @@ def plan_segments(rng: np.random.Generator, seconds: float) -> list[tuple[str, f
 
 def mixed(ctx: Context) -> BodyPlan:
     """The concatenated plan (see the module docstring)."""
-    from poseaug_stream.data.generated.generate import GENERATED_KINDS
+    from poseaug_stream.data.procedural.generate import GENERATED_KINDS
 
     segments = plan_segments(ctx.rng, ctx.duration_s)
     bounds = np.round(np.cumsum([0.0] + [d for _, d in segments]) * ctx.fps).astype(int)

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.data.generated.feet import HEEL_BEHIND_ANKLE_M, TOE_TIP_BEYOND_TOE_JOINT_M
-from poseaug_stream.data.generated.gait import (SETTLE_S, GaitBody, RoutePose, StepParams, gait_body,
+from poseaug_stream.data.procedural.feet import HEEL_BEHIND_ANKLE_M, TOE_TIP_BEYOND_TOE_JOINT_M
+from poseaug_stream.data.procedural.gait import (SETTLE_S, GaitBody, RoutePose, StepParams, gait_body,
                                                 route_placements, steps_from_placements)
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.style import Context
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.style import Context
 
 RISE_RANGE_M = (0.15, 0.18)  # drawn per seed; building codes allow ~0.15-0.19 m
 RUN_RANGE_M = (0.27, 0.31)

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.data.generated.curves import keyframes
-from poseaug_stream.data.generated.in_place import standing_plan
-from poseaug_stream.data.generated.gait import steps_from_placements
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.style import Context
-from poseaug_stream.data.generated.upper import ArmPose
+from poseaug_stream.data.procedural.curves import keyframes
+from poseaug_stream.data.procedural.in_place import standing_plan
+from poseaug_stream.data.procedural.gait import steps_from_placements
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.style import Context
+from poseaug_stream.data.procedural.upper import ArmPose
 
 SEAT_RANGE_M = (0.42, 0.48)  # chair seat heights at scale 1
 HIP_ABOVE_SEAT_M = 0.085  # hip joint centres above the seat surface when sitting

@@ -18,11 +18,11 @@ import numpy as np
 from poseaug_stream.body.ik import axis_rotation, hinge_distance_m, solve_two_bone
 from poseaug_stream.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from poseaug_stream.body.skeleton import Skeleton
-from poseaug_stream.data.generated.curves import minjerk, smooth_noise, smooth_upper_bound
-from poseaug_stream.data.generated.feet import ANKLES, HIPS, KNEES, TOES
-from poseaug_stream.data.generated.pelvis import stepping_activity
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.upper import ARMS, SPINE
+from poseaug_stream.data.procedural.curves import minjerk, smooth_noise, smooth_upper_bound
+from poseaug_stream.data.procedural.feet import ANKLES, HIPS, KNEES, TOES
+from poseaug_stream.data.procedural.pelvis import stepping_activity
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.upper import ARMS, SPINE
 
 logger = logging.getLogger(__name__)
 

@@ -10,9 +10,9 @@ import pytest
 
 from poseaug_stream.body.limits import joint_limit_violations
 from poseaug_stream.body.skeleton import JOINT_NAMES, load_skeleton
-from poseaug_stream.data.generated import GENERATED_KINDS, generate_motion
-from poseaug_stream.data.generated.feet import FootGeometry, sole_points_m
-from poseaug_stream.data.generated.sit import HIP_ABOVE_SEAT_M
+from poseaug_stream.data.procedural import GENERATED_KINDS, generate_motion
+from poseaug_stream.data.procedural.feet import FootGeometry, sole_points_m
+from poseaug_stream.data.procedural.sit import HIP_ABOVE_SEAT_M
 
 SECONDS = 10.0
 SEEDS = (0, 1)

@@ -8,6 +8,6 @@ motion), ``solve`` (plan -> joint rotations), kinds in ``locomotion``, ``stairs`
 ``sit`` and ``mixed``, and the entry point in ``generate``.
 """
 
-from poseaug_stream.data.generated.generate import GENERATED_KINDS, generate_motion, normalise_kind
+from poseaug_stream.data.procedural.generate import GENERATED_KINDS, generate_motion, normalise_kind
 
 __all__ = ["GENERATED_KINDS", "generate_motion", "normalise_kind"]

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from poseaug_stream.data.generated.curves import envelope, gaussian_smooth, keyframes, smooth_noise
-from poseaug_stream.data.generated.feet import Step, build_feet_track
-from poseaug_stream.data.generated.gait import Placement, canonical, steps_from_placements
-from poseaug_stream.data.generated.pelvis import (forward_of, heading_from_feet, left_of, pelvis_height,
+from poseaug_stream.data.procedural.curves import envelope, gaussian_smooth, keyframes, smooth_noise
+from poseaug_stream.data.procedural.feet import Step, build_feet_track
+from poseaug_stream.data.procedural.gait import Placement, canonical, steps_from_placements
+from poseaug_stream.data.procedural.pelvis import (forward_of, heading_from_feet, left_of, pelvis_height,
                                                   pelvis_rotation, pelvis_xz_from_feet)
-from poseaug_stream.data.generated.plan import BodyPlan
-from poseaug_stream.data.generated.style import Context
-from poseaug_stream.data.generated.upper import ArmPose, upper_body
+from poseaug_stream.data.procedural.plan import BodyPlan
+from poseaug_stream.data.procedural.style import Context
+from poseaug_stream.data.procedural.upper import ArmPose, upper_body
 
 EASE_S = 0.8  # standing still -> moving at the start, and back at the end
 
