@@ -9,7 +9,8 @@ sample nearest to ``t`` within ``tolerance_s`` (default half a period). A source
 there contributes its previous one with the ``stale`` status bit (counted per site in
 ``stale``); samples passed over are counted in ``superseded``. A merged frame waits at most
 ``max_wait_s`` for late sources. Output seqs count merged frames; each source's own drops are
-in its adapter counters (and in ``stale``). Site order: the sources' order.
+counted by its decoder's sequence tracker, summed in :attr:`MergedSource.stats` (the stats
+JSON's ``dropped``), and show as ``stale``. Site order: the sources' order.
 """
 
 from __future__ import annotations
