@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -97,7 +98,9 @@ def test_wrong_baud_rate_says_what_to_check(tmp_path, capsys, seconds):
     assert json.loads((tmp_path / "stats.json").read_text())["frames"] == 0  # written either way
     if seconds > 3.0:
         assert code == 2
-        assert err[-1].startswith("poseaug: error: serial:") and "cmd_start: no ack after 15 tries in 3.0 s" in err[-1]
+        assert err[-1].startswith("poseaug: error: serial:")
+        # the elapsed time is measured: a loaded host gives up a poll or two late (3.1 s)
+        assert re.search(r"cmd_start: no ack after 15 tries in 3\.[0-3] s and no IMU sample", err[-1]), err[-1]
         err = err[:-1]
     else:
         assert code == 0
