@@ -148,11 +148,21 @@ def motion_to_frames(motion: MotionSequence, dtype: torch.dtype = torch.float64)
 
 def orthonormalize_rot6d(frames: torch.Tensor) -> torch.Tensor:
     """Frames (..., 240) with every 6D block replaced by its Gram-Schmidt orthonormal version."""
-    out = frames.clone()
-    out[..., LAYOUT.root_rot] = matrix_to_rot6d(rot6d_to_matrix(frames[..., LAYOUT.root_rot]))
-    jr = frames[..., LAYOUT.joint_rot].unflatten(-1, (NUM_MODEL_JOINTS, 6))
-    out[..., LAYOUT.joint_rot] = matrix_to_rot6d(rot6d_to_matrix(jr)).flatten(-2)
-    return out
+    return orthonormalize_rot6d_(frames.clone())
+
+
+def orthonormalize_rot6d_(frames: torch.Tensor) -> torch.Tensor:
+    """:func:`orthonormalize_rot6d` in place (returns ``frames``). The two columns are
+    :func:`~poseaug_stream.body.rotations_torch.rot6d_to_matrix`'s first two, computed by the same
+    operations (so bitwise equal) without building the third column and the matrix."""
+    for part in (LAYOUT.root_rot, LAYOUT.joint_rot):
+        r6 = frames[..., part].unflatten(-1, (-1, 6))
+        a, b = r6[..., :3], r6[..., 3:]
+        x = a / a.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+        b = b - (x * b).sum(dim=-1, keepdim=True) * x
+        r6[..., 3:] = b / b.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+        r6[..., :3] = x
+    return frames
 
 
 # Features whose spread over the training set is below this are treated as having this spread,

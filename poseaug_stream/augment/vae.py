@@ -101,7 +101,9 @@ class MixtureLinear(nn.Module):
         """x (B, in), coeff (B, E) -> (B, out)."""
         i, e, o = self.weight.shape
         y = (x @ self.weight.view(i, e * o)).view(-1, e, o)
-        return (coeff.unsqueeze(-1) * y).sum(-2) + coeff @ self.bias
+        # Without autograd y is scaled in place: the same products, one (B, E, out) temporary fewer.
+        scaled = y.mul_(coeff.unsqueeze(-1)) if not torch.is_grad_enabled() else coeff.unsqueeze(-1) * y
+        return scaled.sum(-2) + coeff @ self.bias
 
 
 class MotionVAE(nn.Module):
