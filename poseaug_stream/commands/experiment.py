@@ -76,11 +76,11 @@ def register(groups) -> None:
 
 
 def _config(args: argparse.Namespace):
-    """The study or suite (:class:`~poseaug_stream.mocap.experiment.suite.SuiteConfig`) of CONFIG, with
+    """The study or suite (:class:`~poseaug_stream.study.suite.SuiteConfig`) of CONFIG, with
     the command line's overrides."""
     from poseaug_stream.errors import InputError
-    from poseaug_stream.mocap.experiment.config import with_jobs, with_seeds
-    from poseaug_stream.mocap.experiment.suite import SuiteConfig, load_any
+    from poseaug_stream.study.config import with_jobs, with_seeds
+    from poseaug_stream.study.suite import SuiteConfig, load_any
 
     config = load_any(args.config, quick=args.quick, profile=args.profile)
     for flag, value, change in (("--seeds", args.seeds, lambda c, v: with_seeds(c, tuple(v))),
@@ -101,9 +101,9 @@ def _command() -> str:
 
 @stoppable("what finished is kept: run the same command again to resume")
 def _run(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.report import TABLE_FILE, format_table, missing_line
-    from poseaug_stream.mocap.experiment.runner import run_study
-    from poseaug_stream.mocap.experiment.suite import SuiteConfig
+    from poseaug_stream.study.report import TABLE_FILE, format_table, missing_line
+    from poseaug_stream.study.runner import run_study
+    from poseaug_stream.study.suite import SuiteConfig
 
     config = _config(args)
     if isinstance(config, SuiteConfig):
@@ -117,9 +117,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_suite(args: argparse.Namespace, suite) -> int:
-    from poseaug_stream.mocap.experiment.report import format_table
-    from poseaug_stream.mocap.experiment.suite_report import TABLE_FILE
-    from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner
+    from poseaug_stream.study.report import format_table
+    from poseaug_stream.study.suite_report import TABLE_FILE
+    from poseaug_stream.study.suite_runner import SuiteRunner
 
     runner = SuiteRunner(suite, args.output, corpus_source=args.corpus_source, dip=args.dip,
                          progress=not args.no_progress, command=_command())
@@ -139,15 +139,15 @@ def _run_suite(args: argparse.Namespace, suite) -> int:
 
 
 def _rates(args: argparse.Namespace) -> dict:
-    from poseaug_stream.mocap.experiment.report import measured_rates
-    from poseaug_stream.mocap.experiment.suite_runner import suite_units
+    from poseaug_stream.study.report import measured_rates
+    from poseaug_stream.study.suite_runner import suite_units
 
     return {} if args.rates_from is None else measured_rates(suite_units(args.rates_from))
 
 
 def _print_plan(rows: list, rates: dict, jobs: int) -> tuple[float, float, list]:
     """The plan's rows with their estimates; returns (CPU s, wall s, units without a rate)."""
-    from poseaug_stream.mocap.experiment.report import estimate_study
+    from poseaug_stream.study.report import estimate_study
 
     cpu = estimate_study(rows, rates, "cpu")
     wall = estimate_study(rows, rates, "wall", jobs=jobs)
@@ -159,8 +159,8 @@ def _print_plan(rows: list, rates: dict, jobs: int) -> tuple[float, float, list]
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.runner import plan_study
-    from poseaug_stream.mocap.experiment.suite import SuiteConfig
+    from poseaug_stream.study.runner import plan_study
+    from poseaug_stream.study.suite import SuiteConfig
 
     config = _config(args)
     rates = _rates(args)
@@ -175,7 +175,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _plan_suite(args: argparse.Namespace, suite, rates: dict) -> int:
-    from poseaug_stream.mocap.experiment.suite_runner import plan_suite
+    from poseaug_stream.study.suite_runner import plan_suite
 
     plan = plan_suite(suite, args.output, args.corpus_source)
     jobs = suite.base.study.jobs
@@ -206,10 +206,10 @@ def _plan_suite(args: argparse.Namespace, suite, rates: dict) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from poseaug_stream.mocap.experiment.report import TABLE_FILE, missing_line, write_report
-    from poseaug_stream.mocap.experiment.runner import StudyRunner
-    from poseaug_stream.mocap.experiment.suite import SuiteConfig
-    from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner
+    from poseaug_stream.study.report import TABLE_FILE, missing_line, write_report
+    from poseaug_stream.study.runner import StudyRunner
+    from poseaug_stream.study.suite import SuiteConfig
+    from poseaug_stream.study.suite_runner import SuiteRunner
 
     config = _config(args)
     if isinstance(config, SuiteConfig):

@@ -15,7 +15,7 @@ import pytest
 
 from poseaug_stream.data.motion import save_motion
 from tests.mocap.helpers import write_swing_dataset
-from tests.mocap.experiment.test_signals import _session_processes
+from tests.study.test_signals import _session_processes
 
 pytestmark = pytest.mark.slow
 

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from poseaug_stream.mocap.experiment.arms import (
+from poseaug_stream.study.arms import (
     StudyError, Variant, build_trainset, copy_path, decoder_times, mocap_config, physics_decoders, plan_variants,
     run_epochs,
 )
-from poseaug_stream.mocap.experiment.config import ArmConfig, DataSettings, parse_config
-from poseaug_stream.mocap.experiment.data import parse_bandai_name, select_bandai_clips
+from poseaug_stream.study.config import ArmConfig, DataSettings, parse_config
+from poseaug_stream.study.data import parse_bandai_name, select_bandai_clips
 from poseaug_stream.data.dataset import load_dataset
 from poseaug_stream.data.motion import load_motion, save_motion
 from poseaug_stream.errors import InputError

@@ -14,10 +14,10 @@ on a whole corpus, combined in one report: ``suite`` (its config), ``suite_runne
 
 Entry points::
 
-    from poseaug_stream.mocap.experiment import load_config, run_study
+    from poseaug_stream.study import load_config, run_study
     results = run_study(load_config("examples/experiment_bandai.toml"), "out/study")
 
-    from poseaug_stream.mocap.experiment import SuiteRunner, load_suite
+    from poseaug_stream.study import SuiteRunner, load_suite
     SuiteRunner(load_suite("examples/experiment_bandai_prior.toml"), "out/suite", corpus_source=DS2).run_all()
 
 or ``poseaug experiment run CONFIG -o RESULTS_DIR [--quick] [--dip DIR] [--corpus-source DIR]``.
@@ -25,10 +25,10 @@ or ``poseaug experiment run CONFIG -o RESULTS_DIR [--quick] [--dip DIR] [--corpu
 
 from __future__ import annotations
 
-from poseaug_stream.mocap.experiment.config import ArmConfig, ExperimentConfig, load_config, parse_config
-from poseaug_stream.mocap.experiment.runner import StudyRunner, plan_study, run_study
-from poseaug_stream.mocap.experiment.suite import SuiteConfig, load_any, load_suite
-from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner, plan_suite
+from poseaug_stream.study.config import ArmConfig, ExperimentConfig, load_config, parse_config
+from poseaug_stream.study.runner import StudyRunner, plan_study, run_study
+from poseaug_stream.study.suite import SuiteConfig, load_any, load_suite
+from poseaug_stream.study.suite_runner import SuiteRunner, plan_suite
 
 __all__ = ["ArmConfig", "ExperimentConfig", "StudyRunner", "SuiteConfig", "SuiteRunner", "load_any", "load_config",
            "load_suite", "parse_config", "plan_study", "plan_suite", "run_study"]

@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.prior import PriorSettings
-from poseaug_stream.mocap.experiment.tables import build_dataclass, merge_tables, read_config_file, resolve_path
+from poseaug_stream.study.prior import PriorSettings
+from poseaug_stream.study.tables import build_dataclass, merge_tables, read_config_file, resolve_path
 
 ARM_KINDS = ("noaug", "jitter", "poseaug")
 VAE_CONDITIONS = ("self", "prior")  # the VAE trained on the basic set, or the [prior] file
@@ -541,13 +541,13 @@ def parse_config(raw: dict[str, Any], source: str | Path = "<config>", quick: bo
                  profile: str | None = None) -> ExperimentConfig:
     """An :class:`ExperimentConfig` from the parsed TOML ``raw`` (paths relative to ``source``'s folder),
     with the ``profile`` (``quick=True`` is ``profile="quick"``) merged over its tables. A suite
-    (``[[basic_sets]]``) is read by :func:`~poseaug_stream.mocap.experiment.suite.parse_suite`."""
+    (``[[basic_sets]]``) is read by :func:`~poseaug_stream.study.suite.parse_suite`."""
     source = Path(source)
     raw, name = select_profile(raw, source, quick, profile)
     for key in SUITE_SECTIONS:
         if key in raw:
             what = ("a suite of basic sets: run it with `poseaug experiment run` or read it with "
-                    "poseaug_stream.mocap.experiment.suite.load_suite") if key == "basic_sets" else \
+                    "poseaug_stream.study.suite.load_suite") if key == "basic_sets" else \
                 "[reference] needs [[basic_sets]] (the suite trains the reference once for all of them)"
             raise InputError(source, key, what)
     return parse_study(raw, source, name)

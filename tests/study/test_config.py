@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from poseaug_stream.mocap.experiment.config import load_config, parse_config, slugify
+from poseaug_stream.study.config import load_config, parse_config, slugify
 from poseaug_stream.errors import InputError
 
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "examples" / "experiment_bandai.toml"
 
 

@@ -25,14 +25,14 @@ from poseaug_stream.augment.vae import load_vae, save_vae
 from poseaug_stream.data.bvh import write_bvh
 from poseaug_stream.data.dataset import load_dataset
 from poseaug_stream.data.procedural_dataset import write_motion_dataset
-from poseaug_stream.mocap.experiment.arms import Source
-from poseaug_stream.mocap.experiment.report import paired_change
-from poseaug_stream.mocap.experiment.runner import StudyRunner, StudyState
-from poseaug_stream.mocap.experiment.suite import parse_suite
-from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner, plan_suite
+from poseaug_stream.study.arms import Source
+from poseaug_stream.study.report import paired_change
+from poseaug_stream.study.runner import StudyRunner, StudyState
+from poseaug_stream.study.suite import parse_suite
+from poseaug_stream.study.suite_runner import SuiteRunner, plan_suite
 from tests.mocap.helpers import TINY_HIDDEN, swing_motion
 
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[2]
 DS2_CORPUS = REPO / "examples" / "corpus_bandai_ds2.toml"
 RESERVED = (1, 2, 3)  # take ids the corpus rule keeps out (001-005)
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from poseaug_stream.mocap.experiment.config import ArmConfig, ExperimentConfig
+from poseaug_stream.study.config import ArmConfig, ExperimentConfig
 from poseaug_stream.data.dataset import FORMAT_NAME, INDEX_NAME, SCHEMA_VERSION, SPLITS, DatasetIndex, load_dataset
 from poseaug_stream.errors import PoseaugError
 from poseaug_stream.utils.atomic import atomic_write_json

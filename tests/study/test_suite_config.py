@@ -8,13 +8,13 @@ from pathlib import Path
 import pytest
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.arms import (
+from poseaug_stream.study.arms import (
     Source, Variant, decoder_times, mocap_config, parse_source_tag, physics_decoders, plan_variants,
 )
-from poseaug_stream.mocap.experiment.config import parse_config
-from poseaug_stream.mocap.experiment.suite import load_any, load_suite, parse_suite
+from poseaug_stream.study.config import parse_config
+from poseaug_stream.study.suite import load_any, load_suite, parse_suite
 
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "examples" / "experiment_bandai_prior.toml"
 PRIOR = REPO / "models" / "motion_prior_bandai_ds2.pt"
 DS2_CORPUS = REPO / "examples" / "corpus_bandai_ds2.toml"

@@ -25,12 +25,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from poseaug_stream.mocap.evaluate import METRIC_LABELS
-from poseaug_stream.mocap.experiment.arms import parse_source_tag
+from poseaug_stream.study.arms import parse_source_tag
 from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text, read_json_object
 from poseaug_stream.utils.machine import cpu_model
 
 if TYPE_CHECKING:
-    from poseaug_stream.mocap.experiment.runner import StudyRunner
+    from poseaug_stream.study.runner import StudyRunner
 
 RESULTS_FORMAT = "poseaug_stream.experiment_results"
 RESULTS_FILE = "results.json"

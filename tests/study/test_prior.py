@@ -9,8 +9,8 @@ import pytest
 
 from poseaug_stream.augment.vae import MotionVAE, VAEConfig, save_vae
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.config import PriorSettings
-from poseaug_stream.mocap.experiment.prior import check_prior, describe_prior, file_sha256
+from poseaug_stream.study.config import PriorSettings
+from poseaug_stream.study.prior import check_prior, describe_prior, file_sha256
 
 
 def _prior(path, decoder="poseaugment", fps=60.0, info=None):

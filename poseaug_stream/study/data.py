@@ -21,7 +21,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from poseaug_stream.mocap.experiment.config import DataSettings
+from poseaug_stream.study.config import DataSettings
 from poseaug_stream.data.dataset import (
     FORMAT_NAME, INDEX_NAME, SCHEMA_VERSION, SPLITS, BuildConfig, DatasetIndex, build_dataset, load_dataset,
 )

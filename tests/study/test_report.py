@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from poseaug_stream.mocap.experiment.report import (
+from poseaug_stream.study.report import (
     estimate_study, format_table, measured_rates, plot_factors, summarize,
 )
 
@@ -125,8 +125,8 @@ sigma = 0.1
 
 def _partial_study(tmp_path):
     """A study folder whose run recorded its command and finished 3 of 6 runs."""
-    from poseaug_stream.mocap.experiment.config import load_config
-    from poseaug_stream.mocap.experiment.runner import StudyRunner
+    from poseaug_stream.study.config import load_config
+    from poseaug_stream.study.runner import StudyRunner
 
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     out = tmp_path / "results"
@@ -141,7 +141,7 @@ def _partial_study(tmp_path):
 
 def test_report_of_a_partial_study_names_what_is_missing_and_the_command(tmp_path, capsys):
     from poseaug_stream.cli import main
-    from poseaug_stream.mocap.experiment.report import RESULTS_FILE, TABLE_FILE
+    from poseaug_stream.study.report import RESULTS_FILE, TABLE_FILE
 
     config, out = _partial_study(tmp_path)
     # `experiment report` is not the study's command: the report keeps the one the run recorded
@@ -162,9 +162,9 @@ def test_report_of_a_partial_study_names_what_is_missing_and_the_command(tmp_pat
 
 
 def test_report_without_a_recorded_command_says_how_to_run_it(tmp_path):
-    from poseaug_stream.mocap.experiment.config import load_config
-    from poseaug_stream.mocap.experiment.report import TABLE_FILE, write_report
-    from poseaug_stream.mocap.experiment.runner import StudyRunner
+    from poseaug_stream.study.config import load_config
+    from poseaug_stream.study.report import TABLE_FILE, write_report
+    from poseaug_stream.study.runner import StudyRunner
 
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     runner = StudyRunner(load_config(tmp_path / "study.toml"), tmp_path / "r")

@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.arms import StudyError
-from poseaug_stream.mocap.experiment.config import ArmConfig, DataSettings, ExperimentConfig
-from poseaug_stream.mocap.experiment.runner import StudyRunner, fingerprint
+from poseaug_stream.study.arms import StudyError
+from poseaug_stream.study.config import ArmConfig, DataSettings, ExperimentConfig
+from poseaug_stream.study.runner import StudyRunner, fingerprint
 
 log = logging.getLogger(__name__)
 

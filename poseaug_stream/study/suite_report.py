@@ -14,13 +14,13 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
-from poseaug_stream.mocap.experiment.report import (
+from poseaug_stream.study.report import (
     SHORT_LABELS, _mean_std, format_table, machine_info, paired_change,
 )
 from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text
 
 if TYPE_CHECKING:
-    from poseaug_stream.mocap.experiment.suite_runner import SuiteRunner
+    from poseaug_stream.study.suite_runner import SuiteRunner
 
 SUITE_FORMAT = "poseaug_stream.experiment_suite_results"
 RESULTS_FILE = "results.json"

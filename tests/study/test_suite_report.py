@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from poseaug_stream.mocap.experiment.report import format_table, summarize
-from poseaug_stream.mocap.experiment.suite_report import conclusion_rows, format_conclusion
+from poseaug_stream.study.report import format_table, summarize
+from poseaug_stream.study.suite_report import conclusion_rows, format_conclusion
 
 METRICS = ("pos_cm", "ang_deg")
-REPO_EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
+REPO_EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _v(key, label, kind, factor=0, compare_to="noaug", imu_noise="realistic", vae=None, minutes=2.0):
@@ -119,8 +119,8 @@ def test_report_of_a_suite_whose_second_set_has_not_started(tmp_path, capsys):
     """``experiment report`` on an interrupted suite: the finished set's table, the set not started
     and the missing reference named with what to run."""
     from poseaug_stream.cli import main
-    from poseaug_stream.mocap.experiment.runner import StudyRunner
-    from poseaug_stream.mocap.experiment.suite import load_suite
+    from poseaug_stream.study.runner import StudyRunner
+    from poseaug_stream.study.suite import load_suite
 
     config = tmp_path / "suite.toml"
     config.write_text(SUITE_TOML)

@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.config import (
+from poseaug_stream.study.config import (
     ExperimentConfig, ReferenceSettings, arm_problems, parse_arms, parse_study, select_profile, slugify,
 )
-from poseaug_stream.mocap.experiment.tables import build_dataclass, merge_tables, read_config_file, resolve_path
+from poseaug_stream.study.tables import build_dataclass, merge_tables, read_config_file, resolve_path
 
 REFERENCE_DIR = "reference"  # DIR/reference/: the reference study (never a basic set's slug)
 
@@ -147,7 +147,7 @@ def load_suite(path: str | Path, quick: bool = False, profile: str | None = None
 
 def load_any(path: str | Path, quick: bool = False, profile: str | None = None) -> ExperimentConfig | SuiteConfig:
     """A config file as a single study or, when it has ``[[basic_sets]]`` (after the profile), a suite."""
-    from poseaug_stream.mocap.experiment.config import parse_config
+    from poseaug_stream.study.config import parse_config
 
     source = Path(path).resolve()
     raw = read_config_file(path)

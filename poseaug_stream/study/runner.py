@@ -52,12 +52,12 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from poseaug_stream.mocap.experiment.arms import (
+from poseaug_stream.study.arms import (
     Source, StudyError, TrainSet, Variant, build_trainset, copy_path, decoder_times, measure_copies, mocap_config,
     physics_decoders, plan_variants,
 )
-from poseaug_stream.mocap.experiment.prior import check_prior, describe_prior, file_sha256
-from poseaug_stream.mocap.experiment.config import ExperimentConfig
+from poseaug_stream.study.prior import check_prior, describe_prior, file_sha256
+from poseaug_stream.study.config import ExperimentConfig
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils import signals, worker_pool
 from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text, read_json_object
@@ -329,7 +329,7 @@ class StudyRunner:
 
     def data(self):
         """The study's dataset (basic train / val / test)."""
-        from poseaug_stream.mocap.experiment.data import prepare_data
+        from poseaug_stream.study.data import prepare_data
 
         if self._index is None:
             settings = self.config.data
@@ -555,7 +555,7 @@ class StudyRunner:
         """Every unit of the study, then ``results.json``, ``results.md`` and the plots."""
         import torch
 
-        from poseaug_stream.mocap.experiment.report import write_report
+        from poseaug_stream.study.report import write_report
 
         threads = torch.get_num_threads()
         started = time.strftime("%Y-%m-%dT%H:%M:%S")
@@ -670,7 +670,7 @@ def plan_study(config: ExperimentConfig, results_dir: str | Path, progress: bool
     """Every unit the study will run with its amount of work (frame-epochs for training, output
     frames for generation and physics), for :func:`~.report.estimate_study`. Prepares the data
     (into ``results_dir``'s cache) to know its sizes and checks the prior; trains nothing."""
-    from poseaug_stream.mocap.experiment.arms import run_epochs
+    from poseaug_stream.study.arms import run_epochs
 
     runner = StudyRunner(config, results_dir, progress=progress, data_version=data_version)
     index = runner.data()

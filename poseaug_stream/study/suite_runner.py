@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import Any
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.mocap.experiment.reference import (
+from poseaug_stream.study.reference import (
     CORPUS_DIR, corpus_fingerprint, evaluate_reference, reference_config, train_reference,
 )
-from poseaug_stream.mocap.experiment.runner import STATE_FILE, StudyLock, StudyRunner, StudyState, plan_study
-from poseaug_stream.mocap.experiment.suite import REFERENCE_DIR, BasicSetStudy, SuiteConfig
+from poseaug_stream.study.runner import STATE_FILE, StudyLock, StudyRunner, StudyState, plan_study
+from poseaug_stream.study.suite import REFERENCE_DIR, BasicSetStudy, SuiteConfig
 from poseaug_stream.utils import signals
 
 log = logging.getLogger(__name__)
@@ -64,8 +64,8 @@ class SuiteRunner:
 
     def run_all(self) -> dict[str, Any]:
         """Every basic set's study in config order, the reference, then the combined report."""
-        from poseaug_stream.mocap.experiment.report import write_report
-        from poseaug_stream.mocap.experiment.suite_report import write_suite_report
+        from poseaug_stream.study.report import write_report
+        from poseaug_stream.study.suite_report import write_suite_report
 
         with signals.handle_signals(), StudyLock(self.root):
             results = [self.set_runner(bs).run_all() for bs in self.suite.sets]
@@ -86,8 +86,8 @@ class SuiteRunner:
 
     def report(self) -> dict[str, Any]:
         """Rewrite every basic set's report and the combined one from the states (trains nothing)."""
-        from poseaug_stream.mocap.experiment.report import write_report
-        from poseaug_stream.mocap.experiment.suite_report import write_suite_report
+        from poseaug_stream.study.report import write_report
+        from poseaug_stream.study.suite_report import write_suite_report
 
         started = [(self.root / bs.slug / STATE_FILE).is_file() for bs in self.suite.sets]
         if not any(started):
@@ -98,7 +98,7 @@ class SuiteRunner:
     def _earlier_reference(self, why: str) -> dict[str, Any]:
         """The reference as an earlier run left it (its report rewritten), or "skipped" with ``why``
         when it never ran."""
-        from poseaug_stream.mocap.experiment.report import write_report
+        from poseaug_stream.study.report import write_report
 
         ref_root = self.root / REFERENCE_DIR
         if self.suite.reference is None or not (ref_root / STATE_FILE).is_file():
