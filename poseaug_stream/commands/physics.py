@@ -32,10 +32,15 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
                         "|velocity . force| <= delta (lets a sliding or swinging joint push at right angles)")
     p.add_argument("--fps", type=float, default=60.0,
                    help="simulation rate: the input is resampled to it when different (default 60, the paper's)")
+    # The names are data in config.py; kept literal here so building the parser imports nothing heavy.
+    p.add_argument("--qp-solver", choices=("daqp", "proxqp", "proxqp_warm", "quadprog", "piqp"), default=None,
+                   help="per-frame QP solver: daqp (default: dual active set, warm started from the previous "
+                        "frame), proxqp (the former default), proxqp_warm, quadprog, piqp; all but proxqp need "
+                        "the physics extra")
 
 
 def register(groups) -> None:
-    g = groups.group("physics", "PoseAugment stage 2: physical optimisation (Pinocchio + ProxQP)")
+    g = groups.group("physics", "PoseAugment stage 2: physical optimisation (Pinocchio + a dense QP: DAQP)")
     p = g.add_parser("optimize", help="physically optimise one motion: poses, reaction forces, torques")
     p.add_argument("input", type=Path, help="motion .npz (our format)")
     p.add_argument("-o", "--output", required=True, type=Path, help="optimised motion .npz to write")
@@ -129,6 +134,8 @@ def _config(args: argparse.Namespace):
         fields["position_target"] = args.position_target
     if getattr(args, "support", None) is not None:
         fields["support_constraint"] = args.support
+    if getattr(args, "qp_solver", None) is not None:
+        fields["qp_solver"] = args.qp_solver
     try:
         return PhysicsConfig.from_dict(fields)
     except (TypeError, ValueError) as exc:
@@ -157,7 +164,7 @@ def _optimize(args: argparse.Namespace) -> int:
               "jitter_unit": "100 m/s^3",
               "frames_per_s": result.frames_per_s, "seconds": result.seconds,
               "fallback_frames": result.fallback_frames, "mean_iterations": result.mean_iterations,
-              "implementation": args.implementation, "config": config.to_dict()}
+              "implementation": args.implementation, "qp_solver": config.qp_solver, "config": config.to_dict()}
     if args.report_json is not None:
         atomic_write_json(args.report_json, report)
     print(f"wrote {args.output}: {motion.num_frames} frames, jitter {report['jitter_in']:.2f} -> "

@@ -73,3 +73,24 @@ def test_batch_and_the_augment_hook(walk_file, tmp_path, capsys):
     assert d["sequences"] == 1 and d["skipped"] == 0 and not d["failed"]
     assert "physics_fallback" in load_motion(walk_file).extras
     capsys.readouterr()
+
+
+def test_qp_solver_option(walk_file, tmp_path, capsys):
+    from poseaug_stream.augment.physics.config import QP_SOLVERS
+    from poseaug_stream.cli import build_parser
+
+    out, report = tmp_path / "opt.npz", tmp_path / "r.json"
+    assert main(["physics", "optimize", str(walk_file), "-o", str(out), "--report-json", str(report),
+                 "--qp-solver", "proxqp"]) == 0
+    r = json.loads(report.read_text())
+    assert r["qp_solver"] == r["config"]["qp_solver"] == "proxqp"
+    assert main(["physics", "optimize", str(walk_file), "-o", str(out), "--report-json", str(report)]) == 0
+    assert json.loads(report.read_text())["qp_solver"] == "daqp"
+    # The option's choices are the config's names (kept literal so the parser imports nothing heavy).
+    parser = build_parser()
+    for name in QP_SOLVERS:
+        args = parser.parse_args(["physics", "batch", "a.npz", "-o", "out", "--qp-solver", name])
+        assert args.qp_solver == name
+    with pytest.raises(SystemExit):
+        parser.parse_args(["physics", "optimize", "a.npz", "-o", "b.npz", "--qp-solver", "cvxopt"])
+    assert "invalid choice: 'cvxopt'" in capsys.readouterr().err

@@ -1,9 +1,10 @@
-"""PoseAugment stage 2: physical optimisation of kinematic motion (Pinocchio + ProxQP).
+"""PoseAugment stage 2: physical optimisation of kinematic motion (Pinocchio + a dense QP solver).
 
 Modules: ``config`` (all gains and weights), ``model`` (the SMPL body as a Pinocchio model,
 per-frame dynamics terms), ``qp`` (the per-frame QP, reduced to the reaction forces),
-``optimize`` (one sequence: tracking, integration, fallback), ``executors`` (many sequences:
-worker processes or Ray), ``reference`` (the straightforward three-block formulation, for tests
+``qp_solvers`` (DAQP, ProxQP, quadprog, PIQP behind one interface), ``optimize`` (one
+sequence: tracking, integration, fallback), ``executors`` (many sequences: worker processes or
+Ray), ``reference`` (the straightforward three-block formulation, for tests
 and the benchmark), ``bench``, ``plot`` and ``blas``.
 
 Entry points::

@@ -14,6 +14,8 @@ from poseaug_stream.body.skeleton import JOINT_NAMES
 
 POSITION_TARGETS = ("velocity", "position")
 SUPPORT_CONSTRAINTS = ("power", "speed")
+# Dense QP solvers of the per-frame force QP (see qp_solvers.py); the first is the default.
+QP_SOLVERS = ("daqp", "proxqp", "proxqp_warm", "quadprog", "piqp")
 
 
 @dataclass(frozen=True)
@@ -85,9 +87,14 @@ class PhysicsConfig:
     mu: float = 0.6
     # Body: None = the skeleton's per-joint masses (71.8 kg for the 1.70 m neutral body).
     body_mass_kg: float | None = None
-    # Solver. lambda is solved in units of m g, so eps_abs ~ 1e-6 m g ~ 1 mN. Warm starting
-    # ProxQP from the previous frame's lambda costs more iterations than its default
-    # equality-constrained initial guess on this problem (7.9 vs 7.0 per frame), hence off.
+    # Solver. DAQP (dual active set, warm started from the previous frame's active set) is the
+    # fastest on this small dense QP and exact up to eps_abs (BENCHMARKS.md: same joints and
+    # forces as ProxQP within 1e-6 m / 0.01 N); the others stay selectable for checks.
+    qp_solver: str = QP_SOLVERS[0]
+    # lambda is solved in units of m g, so eps_abs ~ 1e-6 m g ~ 1 mN (DAQP: its primal
+    # tolerance). Warm starting ProxQP ("proxqp") from the previous frame's lambda costs more
+    # iterations than its default equality-constrained initial guess on this problem (7.9 vs
+    # 7.0 per frame), hence off; "proxqp_warm" restarts from the previous primal and duals.
     warm_start: bool = False
     eps_abs: float = 1e-6
     # ProxQP's initial inequality penalty (its default is 0.1): 1e-2 saves ~15 % of the
@@ -116,6 +123,8 @@ class PhysicsConfig:
                              f"got {self.support_constraint!r}")
         if self.position_target not in POSITION_TARGETS:
             raise ValueError(f"position_target must be one of {POSITION_TARGETS}, got {self.position_target!r}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver must be one of {QP_SOLVERS}, got {self.qp_solver!r}")
         unknown = [n for n in self.tracked_joints if n not in JOINT_NAMES]
         if unknown:
             raise ValueError(f"tracked_joints has unknown SMPL joints {unknown}")

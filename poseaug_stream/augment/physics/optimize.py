@@ -178,12 +178,28 @@ def _implementation(name: str, body: BodyModel, config: PhysicsConfig):
 
 def optimize_arrays(rotations: np.ndarray, trans_m: np.ndarray, fps: float, body: BodyModel,
                     config: PhysicsConfig, progress: ProgressFn | None = None, source: str = "motion",
-                    implementation: str = "ours") -> ArrayResult:
+                    implementation: str = "ours", profile: dict[str, float] | None = None) -> ArrayResult:
     """Core loop on arrays (the input may contain non-finite frames: they fall back).
     ``implementation="reference"`` runs the straightforward three-block formulation
-    (:mod:`.reference`) in the same loop."""
+    (:mod:`.reference`) in the same loop. ``profile``, a dict, receives this thread's CPU
+    seconds per phase of the loop ("dynamics": Pinocchio's frame terms; "assembly", "solve",
+    "recover": see :class:`.qp.ForceQP`; "loop": everything else per frame, targets and
+    integration) and "reference" (preparing the reference motion)."""
     with single_threaded_blas():
-        return _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation)
+        return _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation, profile)
+
+
+_INNER_PHASES = ("dynamics", "assembly", "solve", "recover")
+
+
+def _timed_terms(frame_terms, profile: dict[str, float]):
+    def timed(*args):
+        t0 = time.thread_time()
+        out = frame_terms(*args)
+        profile["dynamics"] = profile.get("dynamics", 0.0) + (time.thread_time() - t0)
+        return out
+
+    return timed
 
 
 def _acceptable(sol, config: PhysicsConfig) -> bool:
@@ -192,9 +208,17 @@ def _acceptable(sol, config: PhysicsConfig) -> bool:
             and float(np.abs(sol.forces).max()) <= config.max_force_n)
 
 
-def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation):
+def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation, profile=None):
     frame_terms, qp = _implementation(implementation, body, config)
+    if profile is not None:
+        frame_terms = _timed_terms(frame_terms, profile)
+        qp.profile = profile
+        t_start = time.thread_time()
     ref = prepare_reference(rotations, trans_m, fps, body, config, source)
+    if profile is not None:
+        t_loop = time.thread_time()
+        profile["reference"] = profile.get("reference", 0.0) + (t_loop - t_start)
+        inner0 = sum(profile.get(k, 0.0) for k in _INNER_PHASES)
     T = ref.q.shape[0] - 1
     dt = 1.0 / fps
     model = body.model
@@ -250,6 +274,9 @@ def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, im
                 progress(_PROGRESS_EVERY)
     if progress is not None and T % _PROGRESS_EVERY:
         progress(T % _PROGRESS_EVERY)
+    if profile is not None:
+        inner = sum(profile.get(k, 0.0) for k in _INNER_PHASES) - inner0
+        profile["loop"] = profile.get("loop", 0.0) + (time.thread_time() - t_loop) - inner
     return ArrayResult(q_out, forces, tau, fallback, iters, int(getattr(qp, "retries", 0)))
 
 
@@ -261,8 +288,10 @@ def motion_jitter(motion: MotionSequence) -> float:
 
 
 def optimize_motion(motion: MotionSequence, config: PhysicsConfig | None = None, body: BodyModel | None = None,
-                    progress: ProgressFn | None = None, implementation: str = "ours") -> PhysicsResult:
-    """Stage 2 on one sequence: physically optimised poses, forces and torques (see module doc)."""
+                    progress: ProgressFn | None = None, implementation: str = "ours",
+                    profile: dict[str, float] | None = None) -> PhysicsResult:
+    """Stage 2 on one sequence: physically optimised poses, forces and torques (see module doc).
+    ``profile``: see :func:`optimize_arrays`."""
     config = config or PhysicsConfig()
     kd_dt = max(config.kd_theta, config.kd_p) / motion.fps
     if kd_dt > 1.0 + 1e-9:
@@ -275,7 +304,7 @@ def optimize_motion(motion: MotionSequence, config: PhysicsConfig | None = None,
     if body is None:
         body = build_body_model(motion.skeleton(), mass_kg=config.body_mass_kg)
     arr = optimize_arrays(motion.rotations, motion.trans_m, motion.fps, body, config, progress,
-                          motion.name or "motion", implementation)
+                          motion.name or "motion", implementation, profile)
     rot, trans = configuration_to_motion(arr.q, body)
     seconds = time.perf_counter() - t0
     extras = dict(motion.extras)

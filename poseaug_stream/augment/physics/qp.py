@@ -1,4 +1,4 @@
-"""The per-frame QP of stage 2, reduced to the reaction forces and solved by ProxQP (dense).
+"""The per-frame QP of stage 2, reduced to the reaction forces and solved by a dense QP solver.
 
 The paper's problem has three blocks of unknowns, q_ddot (nv = 75), lambda (23 x 3 = 69) and
 tau (75), the equation of motion as 75 equalities and the friction pyramid and stationary
@@ -14,46 +14,32 @@ support as inequalities on lambda. Two exact eliminations make it a 69-variable 
 
 Same minimiser as the three-block problem (the tests compare with :mod:`.reference`), one small
 dense QP per frame (69 unknowns; 92 friction rows, plus 23 stationary-support rows or, for the
-default "speed" form whose rows only involve lambda_y, 23 upper bounds in ProxQP's box), with
-one ``QP`` object per sequence (``init`` once, ``update`` per frame; optional primal warm start
-from the previous frame, see :class:`ForceQP`).
+default "speed" form whose rows only involve lambda_y, 23 upper bounds on x as a box), with
+one solver object per sequence, warm started from the previous frame (``config.qp_solver``,
+see :mod:`.qp_solvers`: DAQP by default, ProxQP, quadprog, PIQP).
 
 With no equality left, ProxQP would be built with ``n_eq = 0``, which is reported to crash
 proxsuite 0.8's dense backend (not reproduced with this build, sizes up to 144 x 115, with and
-without box constraints or updates); every QP here is made by :func:`make_dense_qp`, which
+without box constraints or updates); every ProxQP object is made by :func:`make_dense_qp`, which
 always gives the solver at least one (zero) equality row, and a test runs that path in a child
 process so a crash would fail it rather than kill pytest.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 from scipy.linalg import lapack
 
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.augment.physics.model import BodyModel, FrameTerms
+from poseaug_stream.augment.physics.qp_solvers import make_dense_qp, make_solver, pad_equalities  # noqa: F401
 
 N_CONTACT = 23                 # every non-root joint may be supported
 N_LAMBDA = 3 * N_CONTACT
-_INF = 1e20                    # ProxQP's "no bound"
-
-
-def make_dense_qp(n: int, n_eq: int, n_in: int, box_constraints: bool = False) -> tuple[proxsuite.proxqp.dense.QP, int]:
-    """A dense ProxQP object with ``max(n_eq, 1)`` equality rows: the one place that guards
-    against ``n_eq = 0``. Returns the QP and the number of rows to pass as ``A``/``b``; when
-    padded, pass :func:`pad_equalities` of the real rows."""
-    n_rows = max(int(n_eq), 1)
-    return proxsuite.proxqp.dense.QP(int(n), n_rows, int(n_in), bool(box_constraints)), n_rows
-
-
-def pad_equalities(A: np.ndarray | None, b: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The equality rows as given, or one ``0 . x = 0`` row when there are none."""
-    if A is None or A.shape[0] == 0:
-        return np.zeros((1, n)), np.zeros(1)
-    return A, b
+_INF = 1e20                    # "no bound" (ProxQP's convention; the other solvers get +-inf)
 
 
 @dataclass
@@ -149,45 +135,22 @@ class ForceQP:
             self._support_cols = np.arange(N_LAMBDA)
         self._lb = np.full(N_LAMBDA, -_INF)
         self._ub = np.full(N_LAMBDA, _INF)
-        self.qp, n_eq = make_dense_qp(N_LAMBDA, 0, n_rows, box_constraints=self._box)
-        self._A, self._b = pad_equalities(None, None, N_LAMBDA)
-        s = self.qp.settings
-        s.eps_abs = config.eps_abs
-        s.eps_rel = 0.0
-        s.max_iter = config.max_iter
-        s.default_mu_in = config.qp_mu_in
-        s.verbose = False
-        # The QP object (workspace, preconditioner) lives for the whole sequence. The primal warm
-        # start from the previous frame is optional (config.warm_start): on this problem it takes
-        # more iterations than ProxQP's equality-constrained initial guess, and reusing ProxQP's
-        # whole previous state (WARM_START_WITH_PREVIOUS_RESULT: duals and proximal parameters
-        # too) reports spurious primal infeasibility on ~4 % of the frames of a jittery clip.
-        s.initial_guess = (proxsuite.proxqp.InitialGuess.WARM_START if config.warm_start
-                           else proxsuite.proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS)
+        # One solver object for the whole sequence (workspace, factorisations, warm start: see
+        # :mod:`.qp_solvers`; config.warm_start is the primal warm start of "proxqp" only).
+        self.solver = make_solver(config.qp_solver, self.C, self.l, self.u, self._box, config.eps_abs,
+                                  config.max_iter, mu_in=config.qp_mu_in, primal_warm_start=config.warm_start)
         # Solve for x = lambda / force_scale (body weight), so that x = O(1) whatever the mass.
         self.force_scale = body.total_mass_kg * 9.81
-        self._initialised = False
-        self._x_prev: np.ndarray | None = None
+        self._fresh = True
         self.retries = 0          # frames solved again from a fresh solver state
-
-    def _init(self, H: np.ndarray, g: np.ndarray, C: np.ndarray) -> None:
-        if self._box:
-            self.qp.init(H, g, self._A, self._b, C, self.l, self.u, self._lb, self._ub)
-        else:
-            self.qp.init(H, g, self._A, self._b, C, self.l, self.u)
-        self._initialised = True
-
-    def _solve(self) -> bool:
-        if self.config.warm_start and self._x_prev is not None:
-            self.qp.solve(self._x_prev, None, None)
-        else:
-            self.qp.solve()
-        return self.qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        # When a dict: this thread's CPU seconds per phase ("assembly": objective, Schur
+        # complement and constraint data; "solve": the QP solver; "recover": q_ddot and tau).
+        self.profile: dict[str, float] | None = None
 
     def reset(self) -> None:
         """Forget the warm start (next solve re-initialises the solver)."""
-        self._initialised = False
-        self._x_prev = None
+        self.solver.reset()
+        self._fresh = True
 
     def objective(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets):
         """Blocks of the (q_ddot, lambda) objective after eliminating tau:
@@ -229,6 +192,9 @@ class ForceQP:
         return Qaa, MWJ, Qll, ra, rl
 
     def solve(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets) -> FrameSolution:
+        prof = self.profile
+        if prof is not None:
+            t0 = time.thread_time()
         Qaa, MWJ, Qll, ra, rl = self.objective(terms, v, targets)
         # Qaa = L L^T; with Z = L^-1 [MWJ | ra]: H = Qll - Z1^T Z1, g = rl + Z1^T z2 and
         # q_ddot = L^-T (Z1 lambda - z2). (An explicit triangular inverse and matmuls are ~2x
@@ -252,28 +218,34 @@ class ForceQP:
                                       _INF)
         else:
             C[self._support_rows, self._support_cols] = sc * rows.ravel()
-        fresh = not self._initialised
-        if fresh:
-            self._init(H, g, C)
-        elif self._box:
-            self.qp.update(H=H, g=g, C=C, l_box=self._lb, u_box=self._ub)
-        else:
-            self.qp.update(H=H, g=g, C=C)
-        solved = self._solve()
-        if not solved and not fresh:
-            # The solver state carried over from earlier frames (preconditioner, penalties) can
-            # make ProxQP stop with a spurious "primal infeasible" (lambda = 0 is always
-            # feasible): start it afresh on this frame once.
+        box = (self._lb, self._ub) if self._box else (None, None)
+        C_now = None if self._box else C              # "speed": the rows never change
+        fresh = self._fresh
+        if prof is not None:
+            t1 = time.thread_time()
+        res = self.solver.solve(H, g, C_now, *box)
+        if not res.solved and not fresh:
+            # The solver state carried over from earlier frames (ProxQP: preconditioner,
+            # penalties) can make it stop with a spurious "primal infeasible" (lambda = 0 is
+            # always feasible): start it afresh on this frame once.
             self.retries += 1
-            self._init(H, g, C)
-            solved = self._solve()
-        res = self.qp.results
-        self._x_prev = res.x.copy() if solved else None
+            self.solver.reset()
+            res = self.solver.solve(H, g, C_now, *box)
+        self._fresh = not res.solved
+        if not res.solved:
+            self.solver.reset()
+        if prof is not None:
+            t2 = time.thread_time()
         lam = res.x * sc
         a = Li.T @ (Z1 @ lam - z2)
         Jc = terms.jacobians[1:].reshape(-1, self.body.nv)
         tau = terms.M @ a + terms.h - Jc.T @ lam
-        return FrameSolution(a, lam.reshape(N_CONTACT, 3), tau, bool(solved), int(res.info.iter))
+        if prof is not None:
+            t3 = time.thread_time()
+            prof["assembly"] = prof.get("assembly", 0.0) + (t1 - t0)
+            prof["solve"] = prof.get("solve", 0.0) + (t2 - t1)
+            prof["recover"] = prof.get("recover", 0.0) + (t3 - t2)
+        return FrameSolution(a, lam.reshape(N_CONTACT, 3), tau, bool(res.solved), int(res.iterations))
 
 
 def constraint_residuals(terms: FrameTerms, sol: FrameSolution, config: PhysicsConfig) -> dict[str, float]:
