@@ -25,7 +25,7 @@ class InputError(PoseaugError):
 
 
 class NotConnectedError(PoseaugError):
-    """A device, source or sink was used before ``connect()`` or after ``disconnect()``."""
+    """A device, source or sink was used before ``open()`` or after ``close()``."""
 
 
 class MissingExtraError(PoseaugError, ImportError):

@@ -416,7 +416,7 @@ class Pipeline:
         description = self.description()
         for sink in self.sinks:
             sink.open(description)
-        self.source.connect()
+        self.source.open()
         if self.config.realtime:
             from poseaug_stream.stream.realtime import request_realtime
 
@@ -428,7 +428,7 @@ class Pipeline:
 
             restore_normal()
         try:
-            self.source.disconnect()
+            self.source.close()
         finally:
             for sink in self.sinks:
                 sink.close()

@@ -169,7 +169,7 @@ def test_lifecycle_errors_and_queue_sink():
     reader.start()
     pipe.run()
     reader.join(5)
-    assert len(got) == imu.num_frames and not src.is_connected and not q.is_open
+    assert len(got) == imu.num_frames and not src.is_open and not q.is_open
 
 
 def test_realtime_replay_paces_frames():

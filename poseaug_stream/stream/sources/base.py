@@ -5,7 +5,7 @@ per implementation. Every source
 
 - describes what it will produce before it connects (:attr:`Source.info`: sensor sites in sample
   order, nominal rate, protocol and frame layout);
-- has the shared lifecycle ``connect()`` / ``disconnect()`` / ``is_connected`` and is a context
+- has the shared lifecycle ``open()`` / ``close()`` / ``is_open`` and is a context
   manager; reading an unconnected source raises :class:`~poseaug_stream.errors.NotConnectedError`;
 - returns decoded protocol frames stamped with their host arrival time (:class:`Arrival`), so the
   pipeline can measure latency from byte arrival to pose out;
@@ -144,7 +144,7 @@ class Source(abc.ABC):
     @property
     @abc.abstractmethod
     def info(self) -> SourceInfo:
-        """What this source produces (valid before :meth:`connect`)."""
+        """What this source produces (valid before :meth:`open`)."""
 
     @property
     @abc.abstractmethod
@@ -152,8 +152,8 @@ class Source(abc.ABC):
         """Counters so far (a snapshot)."""
 
     @property
-    def is_connected(self) -> bool:
-        """True between :meth:`connect` and :meth:`disconnect` (even while a link is being reopened)."""
+    def is_open(self) -> bool:
+        """True between :meth:`open` and :meth:`close` (even while a link is being reopened)."""
         return self._connected
 
     @property
@@ -166,19 +166,19 @@ class Source(abc.ABC):
         """True when a finite source (a replay) has delivered everything."""
         return False
 
-    def connect(self) -> None:
+    def open(self) -> None:
         """Open the source. Raises an error of :mod:`poseaug_stream.errors` when it cannot start."""
         if self._connected:
             return
-        self._connect()
+        self._open()
         self._connected = True
 
-    def disconnect(self) -> None:
+    def close(self) -> None:
         """Close the source for good; safe to call twice."""
         if not self._connected:
             return
         try:
-            self._disconnect()
+            self._close()
         finally:
             self._connected = False
 
@@ -189,7 +189,7 @@ class Source(abc.ABC):
         :class:`NotConnectedError` when the source is not connected.
         """
         if not self._connected:
-            raise NotConnectedError(f"{self.info.name}: read() before connect() (or after disconnect())")
+            raise NotConnectedError(f"{self.info.name}: read() before open() (or after close())")
         return self._read(timeout_s)
 
     def fileno(self) -> int | None:
@@ -197,20 +197,20 @@ class Source(abc.ABC):
         return None
 
     @abc.abstractmethod
-    def _connect(self) -> None: ...
+    def _open(self) -> None: ...
 
     @abc.abstractmethod
-    def _disconnect(self) -> None: ...
+    def _close(self) -> None: ...
 
     @abc.abstractmethod
     def _read(self, timeout_s: float) -> list[Arrival]: ...
 
     def __enter__(self) -> "Source":
-        self.connect()
+        self.open()
         return self
 
     def __exit__(self, *exc) -> None:
-        self.disconnect()
+        self.close()
 
     def __repr__(self) -> str:
         state = "connected" if self._connected else "disconnected"

@@ -137,11 +137,11 @@ class LinkSource(Source):
         s.command_timeouts, s.acks = self.commands.timeouts, self.commands.acks
         return s
 
-    def _connect(self) -> None:
+    def _open(self) -> None:
         deadline = time.perf_counter() + self.reconnect.connect_timeout_s
         while True:
             try:
-                self._open()
+                self._bring_link_up()
                 return
             except (OSError, LinkLost) as exc:
                 self._stats.open_failures += 1
@@ -149,7 +149,7 @@ class LinkSource(Source):
                     raise InputError(self._info.name, None, f"cannot open ({exc})") from exc
                 time.sleep(min(self.reconnect.initial_s, max(0.0, deadline - time.perf_counter())))
 
-    def _disconnect(self) -> None:
+    def _close(self) -> None:
         if self._up:
             self._link_close()
             self._up = False
@@ -184,7 +184,7 @@ class LinkSource(Source):
 
     # -- link state ----------------------------------------------------------------------------
 
-    def _open(self) -> None:
+    def _bring_link_up(self) -> None:
         self._link_open_impl()
         self._up = True
         self._link_no += 1
@@ -216,7 +216,7 @@ class LinkSource(Source):
             if time.perf_counter() < self._next_retry:
                 return
         try:
-            self._open()
+            self._bring_link_up()
         except (OSError, LinkLost):
             self._stats.open_failures += 1
             self._next_retry = time.perf_counter() + self._backoff

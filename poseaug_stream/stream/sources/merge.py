@@ -76,21 +76,21 @@ class MergedSource(Source):
     def exhausted(self) -> bool:
         return all(lane.source.exhausted for lane in self.lanes) and not any(lane.buf for lane in self.lanes)
 
-    def _connect(self) -> None:
+    def _open(self) -> None:
         done = []
         try:
             for lane in self.lanes:
                 lane.source.raw_listener = self.raw_listener
-                lane.source.connect()
+                lane.source.open()
                 done.append(lane.source)
         except BaseException:
             for s in done:
-                s.disconnect()
+                s.close()
             raise
 
-    def _disconnect(self) -> None:
+    def _close(self) -> None:
         for lane in self.lanes:
-            lane.source.disconnect()
+            lane.source.close()
 
     def _read(self, timeout_s: float) -> list[Arrival]:
         fds = [lane.source.fileno() for lane in self.lanes]

@@ -163,4 +163,4 @@ def test_hid_device_that_never_answers_is_the_same_one_line_error():
     src.commands.required_attempts = 3  # 0.6 s instead of 3 s: the policy, not its length, is under test
     with pytest.raises(CommandTimeout, match=r"^hid:1209:0001: cmd_start: no ack after 3 tries in 0\.\d s and no IMU"):
         Pipeline(src).run(seconds=5)
-    assert len(dev.written) >= 4 and not src.is_connected  # commands went out as reports; the source was closed
+    assert len(dev.written) >= 4 and not src.is_open  # commands went out as reports; the source was closed

@@ -38,10 +38,10 @@ class ScriptedSensor(Source):
     def exhausted(self):
         return self._i >= len(self.items)
 
-    def _connect(self):
+    def _open(self):
         pass
 
-    def _disconnect(self):
+    def _close(self):
         pass
 
     def _read(self, timeout_s):

@@ -31,12 +31,12 @@ def _read_all(src, until, timeout_s=3.0):
 def test_describes_itself_before_connecting_and_enforces_the_lifecycle():
     src = SerialSource(SerialSourceConfig("loop://", start_streaming=False))
     assert src.info.kind == "serial" and len(src.info.sites) == 6 and src.info.rate_hz == 60.0
-    assert "quat_wxyz" in src.info.frame_layout and not src.is_connected
+    assert "quat_wxyz" in src.info.frame_layout and not src.is_open
     with pytest.raises(NotConnectedError):
         src.read()
     with src:
-        assert src.is_connected and src.link_up
-    assert not src.is_connected
+        assert src.is_open and src.link_up
+    assert not src.is_open
     with pytest.raises(InputError, match="protocol"):
         SerialSourceConfig("loop://", protocol="nmea")
 
@@ -131,18 +131,18 @@ def test_source_sends_start_on_connect_and_the_device_acks(tmp_path):
 def test_missing_port_fails_fast_or_waits_for_it(tmp_path):
     link = str(tmp_path / "tty")
     with pytest.raises(InputError, match="cannot open"):
-        SerialSource(SerialSourceConfig(link)).connect()
+        SerialSource(SerialSourceConfig(link)).open()
     imu = walk_imu(1.0)
     dev = MockDevice(imu, MockDeviceConfig(link=link, speed=4.0))
     threading.Timer(0.3, lambda: (dev.open(), dev.start())).start()
     src = SerialSource(SerialSourceConfig(link, reconnect=ReconnectPolicy(connect_timeout_s=5.0)))
-    src.connect()  # waits until the device appears
+    src.open()  # waits until the device appears
     try:
         assert src.stats.open_failures > 0 and src.link_up
         got = _read_all(src, lambda g: sum(isinstance(a.frame, ImuSample) for a in g) >= 10)
         assert len(got) >= 10
     finally:
-        src.disconnect()
+        src.close()
         dev.stop()
         dev.join(5)
 
@@ -157,14 +157,14 @@ def test_unplug_and_replug_is_survived_and_reported(tmp_path):
     dev.open()
     dev.start()
     src = SerialSource(SerialSourceConfig(link, reconnect=ReconnectPolicy(initial_s=0.02)))
-    src.connect()
+    src.open()
     links = set()
     try:
         end = time.monotonic() + 6
         while dev._thread.is_alive() and time.monotonic() < end:
             links |= {a.link for a in src.read(0.02)}  # never raises
     finally:
-        src.disconnect()
+        src.close()
     st = src.stats
     assert st.reconnects == 2 and st.disconnects >= 2 and links == {0, 1, 2}
     assert len(st.outages) >= 2 and all(b > a for a, b in st.outages[:2]) and st.disconnected_s > 0.15

@@ -88,7 +88,7 @@ def test_a_permission_error_at_open_says_what_to_do(monkeypatch, pty_path):
     monkeypatch.setattr(serial, "serial_for_url", refuse)
     src = SerialSource(SerialSourceConfig(pty_path, reconnect=ReconnectPolicy(connect_timeout_s=0)))
     with pytest.raises(InputError, match=r"cannot open \(.*permission denied: add your user to the '\w+' group"):
-        src.connect()
+        src.open()
 
 
 def test_stream_waits_for_the_port_before_loading_the_model(tmp_path, capsys, no_model_load):

@@ -72,19 +72,19 @@ class ReplaySource(Source):
     def stats(self) -> SourceStats:
         d = self._decoder_stats
         return SourceStats.of_decoder(d, frames_pending=len(self._frames) - self._i,
-                                      connects=1 if self.is_connected or self._i else 0)
+                                      connects=1 if self.is_open or self._i else 0)
 
     @property
     def exhausted(self) -> bool:
         return self._i >= len(self._frames)
 
-    def _connect(self) -> None:
+    def _open(self) -> None:
         self._i = 0
         self._t0 = time.perf_counter()
         if self.raw_listener is not None:
             self.raw_listener(self.raw)
 
-    def _disconnect(self) -> None:
+    def _close(self) -> None:
         pass
 
     def _read(self, timeout_s: float) -> list[Arrival]:
