@@ -12,10 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from poseaug_stream.body.rotations import matrix_to_axis_angle
+from poseaug_stream.units import GRAVITY_M_S2
 
-# 9.81 m/s^2 is the project convention; standard gravity (9.80665) differs by 0.03 %, far below
-# the accelerometer's bias spread, so the choice does not matter for learning, only for tests.
-GRAVITY_M_S2 = 9.81
 GRAVITY_VECTOR_M_S2 = np.array([0.0, -GRAVITY_M_S2, 0.0])
 
 

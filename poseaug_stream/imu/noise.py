@@ -29,8 +29,8 @@ from poseaug_stream.imu.frames import (
     sensor_specific_force_to_global_free_acc,
 )
 from poseaug_stream.data.imu_sequence import ImuSequence
+from poseaug_stream.units import STANDARD_GRAVITY_M_S2  # datasheets quote mg and ug in standard gravity
 
-G0 = 9.80665  # datasheets quote mg and ug in standard gravity
 _DEG = math.pi / 180.0
 
 # Temperature of a body-worn sensor wanders as it warms up and the wearer moves; we model it as
@@ -57,11 +57,11 @@ class NoiseConfig:
     """
 
     # BMI160 accelerometer output noise density: 180 ug/sqrt(Hz) typ.
-    acc_noise_density: float = 180e-6 * G0
+    acc_noise_density: float = 180e-6 * STANDARD_GRAVITY_M_S2
     # BMI160 zero-g offset: +-40 mg typ (taken as 1 sigma of the per-part offset).
-    acc_bias_sigma: float = 40e-3 * G0
+    acc_bias_sigma: float = 40e-3 * STANDARD_GRAVITY_M_S2
     # BMI160 zero-g offset temperature drift: +-1 mg/K typ, times the temperature walk above.
-    acc_bias_walk: float = 1e-3 * G0 * _TEMP_WALK_K_PER_SQRT_S
+    acc_bias_walk: float = 1e-3 * STANDARD_GRAVITY_M_S2 * _TEMP_WALK_K_PER_SQRT_S
     # BMI160 gyroscope output noise density: 0.007 deg/s/sqrt(Hz) typ.
     gyro_noise_density: float = 0.007 * _DEG
     # BMI160 zero-rate offset: +-3 deg/s typ (+-10 deg/s max), 1 sigma as above.

@@ -45,7 +45,8 @@ import numpy as np
 
 from poseaug_stream.body.rotations import angle_between, quat_wxyz_to_matrix
 from poseaug_stream.errors import InputError, PoseaugError
-from poseaug_stream.imu.frames import GRAVITY_M_S2, sensor_specific_force_to_global_free_acc
+from poseaug_stream.imu.frames import sensor_specific_force_to_global_free_acc
+from poseaug_stream.units import GRAVITY_M_S2
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES
 from poseaug_stream.utils.atomic import atomic_write_json
 from poseaug_stream.utils.input_files import read_input_text

@@ -3,7 +3,8 @@ import pytest
 
 from poseaug_stream.body.rotations import axis_angle_to_matrix
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.frames import GRAVITY_M_S2, sensor_specific_force_to_global_free_acc
+from poseaug_stream.imu.frames import sensor_specific_force_to_global_free_acc
+from poseaug_stream.units import GRAVITY_M_S2
 from poseaug_stream.imu.sites import load_sites
 from poseaug_stream.imu.synth import finite_difference_acc, smoothing_frames, synthesize_imu
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-STANDARD_GRAVITY_M_S2 = 9.80665
+from poseaug_stream.units import STANDARD_GRAVITY_M_S2
 
 
 def euler_zyx_deg_to_quat_wxyz(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarray:

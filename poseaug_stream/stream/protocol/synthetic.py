@@ -12,6 +12,7 @@ import numpy as np
 
 from poseaug_stream.stream.protocol.capture import encode_imu_arrays
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES, sites_to_ids
+from poseaug_stream.units import STANDARD_GRAVITY_M_S2
 
 
 @dataclass(eq=False)
@@ -46,7 +47,7 @@ def synthetic_imu(n_frames: int, n_sensors: int = 6, gyro: bool = True, seed: in
     q = rng.normal(size=(n, 4)) + np.cumsum(rng.normal(scale=0.02, size=(f, n, 4)), axis=0)
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     q *= np.where(q[..., :1] < 0, -1.0, 1.0)
-    acc = np.array([0.0, 0.0, 9.80665]) + np.cumsum(rng.normal(scale=0.3, size=(f, n, 3)), axis=0) * 0.2
+    acc = np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2]) + np.cumsum(rng.normal(scale=0.3, size=(f, n, 3)), axis=0) * 0.2
     gy = rng.normal(scale=2.0, size=(f, n, 3)) if gyro else None
     sites = sites_to_ids(SENSOR_SITES[:n]) if n <= len(SENSOR_SITES) else np.arange(n, dtype=np.uint8)
     seq = (start_seq + np.arange(f)) & 0xFFFF
