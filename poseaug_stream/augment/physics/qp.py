@@ -115,7 +115,7 @@ class ForceQP:
         self.w_sqrt = np.sqrt(self.w_tau)
         self._n_tracked_rows = 3 * len(self.tracked)
         self._B = np.zeros((self._n_tracked_rows + body.nv, body.nv))
-        self._R = np.zeros((self._n_tracked_rows + body.nv, body.nv + N_LAMBDA + 1))
+        self._c = np.zeros(self._n_tracked_rows + body.nv)
         self.rot_select = np.zeros(body.nv)
         self.rot_select[body.angular_columns] = 1.0
         # Constraints: the friction pyramid as general rows. Stationary support: "power" rows
@@ -138,7 +138,8 @@ class ForceQP:
         # One solver object for the whole sequence (workspace, factorisations, warm start: see
         # :mod:`.qp_solvers`; config.warm_start is the primal warm start of "proxqp" only).
         self.solver = make_solver(config.qp_solver, self.C, self.l, self.u, self._box, config.eps_abs,
-                                  config.max_iter, mu_in=config.qp_mu_in, primal_warm_start=config.warm_start)
+                                  config.max_iter, mu_in=config.qp_mu_in, primal_warm_start=config.warm_start,
+                                  bounded=np.arange(1, N_LAMBDA, 3))     # only x_iy gets bounds
         # Solve for x = lambda / force_scale (body weight), so that x = O(1) whatever the mass.
         self.force_scale = body.total_mass_kg * 9.81
         self._fresh = True
@@ -159,7 +160,7 @@ class ForceQP:
 
         With W = diag(torque weights), N = W^1/2 M, K = W^1/2 J_c^T and B = [J_t; N]:
         Qaa = B'B + S'S, MWJ = N'K, Qll = K'K + D, ra = N'W^1/2 h - S'b_theta - J_t'b_t,
-        rl = -K'W^1/2 h, i.e. two matrix products in all.
+        rl = -K'W^1/2 h: two symmetric products and one general one.
         """
         cfg = self.config
         nv = self.body.nv
@@ -173,22 +174,21 @@ class ForceQP:
         B = self._B
         B[:nt] = terms.jacobians[self.tracked].reshape(nt, nv)
         B[nt:] = M * self.w_sqrt[:, None]
-        R = self._R                                   # [B | [0; K] | c]
-        R[:, :nv] = B
-        R[nt:, nv:nv + N_LAMBDA] = terms.jacobians[1:].reshape(N_LAMBDA, nv).T * self.w_sqrt[:, None]
-        R[:nt, -1] = (cfg.kp_p * targets.dp - cfg.kd_p * terms.velocities[self.tracked]
-                      - terms.jdot_v[self.tracked]).ravel()
-        R[nt:, -1] = -self.w_sqrt * h
-        P = B.T @ R
-        Qaa = P[:, :nv]
+        c = self._c
+        c[:nt] = (cfg.kp_p * targets.dp - cfg.kd_p * terms.velocities[self.tracked]
+                  - terms.jdot_v[self.tracked]).ravel()
+        c[nt:] = -self.w_sqrt * h
+        # K = W^1/2 J_c^T; the tracked rows of [0; K] are zero, so N'K = M W J_c^T (M symmetric)
+        # is one 75 x 75 product, and B'B one symmetric product (numpy uses syrk for X.T @ X).
+        Jc_T = terms.jacobians[1:].reshape(N_LAMBDA, nv).T
+        K = Jc_T * self.w_sqrt[:, None]
+        Qaa = B.T @ B
         Qaa[np.diag_indices(nv)] += self.rot_select
-        MWJ = P[:, nv:nv + N_LAMBDA]
-        ra = -P[:, -1] - self.rot_select * b_theta
-        KR = R[nt:, nv:]                              # [K | -W^1/2 h]
-        Q2 = KR[:, :N_LAMBDA].T @ KR
-        Qll = Q2[:, :N_LAMBDA]
+        MWJ = M @ (Jc_T * self.w_tau[:, None])
+        ra = -(B.T @ c) - self.rot_select * b_theta
+        Qll = K.T @ K
         Qll[np.diag_indices(N_LAMBDA)] += np.repeat(distance_weights(terms, cfg), 3)
-        rl = Q2[:, -1]
+        rl = K.T @ c[nt:]
         return Qaa, MWJ, Qll, ra, rl
 
     def solve(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets) -> FrameSolution:
@@ -199,7 +199,9 @@ class ForceQP:
         # Qaa = L L^T; with Z = L^-1 [MWJ | ra]: H = Qll - Z1^T Z1, g = rl + Z1^T z2 and
         # q_ddot = L^-T (Z1 lambda - z2). (An explicit triangular inverse and matmuls are ~2x
         # faster than LAPACK's multi-right-hand-side triangular solves at this size.)
-        L = np.linalg.cholesky(Qaa)
+        L, info = lapack.dpotrf(Qaa, lower=1, clean=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"Qaa is not positive definite (dpotrf info {info})")
         Li, info = lapack.dtrtri(L, lower=1)
         if info != 0:
             raise np.linalg.LinAlgError("singular Cholesky factor")

@@ -72,7 +72,9 @@ class QPSolver(ABC):
 
     name = ""
 
-    def __init__(self, C: np.ndarray, l: np.ndarray, u: np.ndarray, box: bool, eps_abs: float, max_iter: int):
+    def __init__(self, C: np.ndarray, l: np.ndarray, u: np.ndarray, box: bool, eps_abs: float, max_iter: int,
+                 bounded: np.ndarray | None = None):
+        self.bounded = bounded        # variables whose box bounds may be finite (None: any)
         self.C = np.array(C, dtype=np.float64)
         self.l = np.asarray(l, dtype=np.float64)
         self.u = np.asarray(u, dtype=np.float64)
@@ -90,8 +92,15 @@ class QPSolver(ABC):
 
 
 class DaqpSolver(QPSolver):
-    """DAQP through a persistent ``daqp.Model``: ``update`` without ``sense`` keeps the working
-    set of the previous solve, i.e. warm starts from the previous frame's active set."""
+    """DAQP through a persistent ``daqp.Model``, given the problem in least-distance form.
+
+    With H = L L' and y = L'x + L^-1 g the QP is min 1/2 |y|^2 s.t. l - A x0 <= (A L^-T) y <=
+    u - A x0 (x0 = -H^-1 g, A = the general rows and the bounded variables' unit rows). The
+    Hessian DAQP sees is then always the identity: ``update`` only replaces the rows and their
+    bounds (updating H makes DAQP re-factorise and re-form every row itself, ~4x the cost of
+    the whole solve), and without ``sense`` it keeps the working set of the previous solve, i.e.
+    warm starts from the previous frame's active set. When the rows are fixed (``C`` None), A L^-T
+    is gathered from the few non-zeros of each row instead of a dense product."""
 
     name = "daqp"
 
@@ -99,37 +108,62 @@ class DaqpSolver(QPSolver):
         super().__init__(*args, **kwargs)
         self._daqp = _import("daqp")
         self._model = None
-        # Simple bounds first (DAQP reads the leading n entries of the bounds as bounds on x).
-        n_b = self.n if self.box else 0
-        self._bu = np.concatenate([np.full(n_b, np.inf), np.where(self.u >= _PROXQP_INF, np.inf, self.u)])
-        self._bl = np.concatenate([np.full(n_b, -np.inf), np.where(self.l <= -_PROXQP_INF, -np.inf, self.l)])
+        bounded = np.arange(self.n) if self.bounded is None else np.asarray(self.bounded)
+        self._bounded = bounded if self.box else np.zeros(0, dtype=np.int64)
+        nb = len(self._bounded)
+        self._l_rows = np.concatenate([np.full(nb, -np.inf), np.where(self.l <= -_PROXQP_INF, -np.inf, self.l)])
+        self._u_rows = np.concatenate([np.full(nb, np.inf), np.where(self.u >= _PROXQP_INF, np.inf, self.u)])
+        # Row r of A as sum_k coef[r, k] e_{cols[r, k]} (unit rows of the bounded variables first).
+        A = np.concatenate([np.eye(self.n)[self._bounded], self.C])
+        width = max(1, int((A != 0).sum(axis=1).max()))
+        order = np.argsort(A == 0, axis=1, kind="stable")[:, :width]
+        self._cols = order
+        self._coef = np.take_along_axis(A, order, axis=1)
+        self._A = A
+        from scipy.linalg import lapack
 
-    def _bounds(self, lb, ub) -> None:
-        if self.box:
-            n = self.n
-            self._bu[:n] = np.where(ub >= _PROXQP_INF, np.inf, ub)
-            self._bl[:n] = np.where(lb <= -_PROXQP_INF, -np.inf, lb)
+        self._lapack = lapack
+        self._eye = np.eye(self.n)
+        self._zero = np.zeros(self.n)
 
     def solve(self, H, g, C, lb, ub) -> QPResult:
+        L, info = self._lapack.dpotrf(H, lower=1, clean=1)
+        if info == 0:
+            Li, info = self._lapack.dtrtri(L, lower=1)
+        if info != 0:
+            return QPResult(np.full(self.n, np.nan), False, 0)
+        Lt = Li.T                             # row k: e_k' L^-T (Fortran Li: C-contiguous rows)
+        x0 = -(Lt @ (Li @ g))
         if C is not None:
-            self.C = np.ascontiguousarray(C)
-        self._bounds(lb, ub)
+            self.C = C
+            self._A[len(self._bounded):] = C
+            M = self._A @ Lt
+        else:
+            cols, coef = self._cols, self._coef
+            M = coef[:, 0, None] * Lt[cols[:, 0]]
+            for k in range(1, cols.shape[1]):
+                M += coef[:, k, None] * Lt[cols[:, k]]
+        shift = self._A @ x0
+        nb = len(self._bounded)
+        bu, bl = self._u_rows, self._l_rows
+        if nb:
+            bu[:nb], bl[:nb] = ub[self._bounded], lb[self._bounded]
+        bu, bl = bu - shift, bl - shift      # +-inf and +-1e20 ("no bound") stay beyond any row value
         if self._model is None:
             self._model = self._daqp.Model()
-            flag, _ = self._model.setup(np.ascontiguousarray(H), np.ascontiguousarray(g), self.C, self._bu, self._bl)
-            if flag < 0:
-                self._model = None
-                return QPResult(np.full(self.n, np.nan), False, 0)
             s = self._model.settings
             s["primal_tol"] = self.eps_abs
             s["iter_limit"] = self.max_iter
             self._model.settings = s
-        elif C is not None:
-            self._model.update(H=H, f=g, A=self.C, bupper=self._bu, blower=self._bl)
+            flag, _ = self._model.setup(self._eye, self._zero, M, bu, bl)
+            if flag < 0:
+                self._model = None
+                return QPResult(np.full(self.n, np.nan), False, 0)
         else:
-            self._model.update(H=H, f=g, bupper=self._bu, blower=self._bl)
-        x, _, flag, info = self._model.solve()
-        return QPResult(np.asarray(x, dtype=np.float64), bool(flag > 0), int(info["iterations"]))
+            self._model.update(A=M, bupper=bu, blower=bl)
+        y, _, flag, info = self._model.solve()
+        x = Lt @ np.asarray(y, dtype=np.float64) + x0
+        return QPResult(x, bool(flag > 0), int(info["iterations"]))
 
     def reset(self) -> None:
         self._model = None
@@ -307,10 +341,11 @@ def pad_equalities(A: np.ndarray | None, b: np.ndarray | None, n: int) -> tuple[
 
 
 def make_solver(name: str, C: np.ndarray, l: np.ndarray, u: np.ndarray, box: bool, eps_abs: float, max_iter: int,
-                mu_in: float = 1e-2, primal_warm_start: bool = False) -> QPSolver:
-    """The solver ``name`` (one of :data:`QP_SOLVERS`) for rows ``l <= C x <= u`` (and a box)."""
+                mu_in: float = 1e-2, primal_warm_start: bool = False, bounded: np.ndarray | None = None) -> QPSolver:
+    """The solver ``name`` (one of :data:`QP_SOLVERS`) for rows ``l <= C x <= u`` (and a box;
+    ``bounded``: the variables whose box bounds may be finite, None for any)."""
     args = (C, l, u, box)
-    kw = {"eps_abs": eps_abs, "max_iter": max_iter}
+    kw = {"eps_abs": eps_abs, "max_iter": max_iter, "bounded": bounded}
     if name == "daqp":
         return DaqpSolver(*args, **kw)
     if name in ("proxqp", "proxqp_warm"):
