@@ -195,3 +195,124 @@ def run_benchmark(seconds: float = 10.0, seed: int = 0, repeats: int = 1, config
         "load_average_before": list(load_before) if load_before else None,
         "machine": machine_info(),
     }
+
+
+SOLVER_GOAL_FPS = 1500.0   # issue 19: stage 2 per core with the default solver
+BASELINE_SOLVER = "proxqp"  # stage 2's solver before DAQP
+CAPTURED_CLIP = "dataset-1_walk_normal_001.bvh"
+EXACT_EPS = 1e-10
+
+
+def _solver_versions() -> dict:
+    from importlib import metadata
+
+    out = {}
+    for pkg in ("daqp", "quadprog", "piqp", "proxsuite"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def solver_motions(captured_path=None, seconds: float = 10.0, seed: int = 0) -> list[MotionSequence]:
+    """The motions of the solver comparison: a captured clip (a dataset-1 BVH through the data
+    importers, resampled to 60 Hz) when ``captured_path`` exists, and the generated walk with
+    VAE-like joint noise of :func:`benchmark_motion` (the kind of input stage 2 gets after stage 1)."""
+    from pathlib import Path
+
+    out = []
+    if captured_path is not None and Path(captured_path).is_file():
+        from poseaug_stream.data.importers import import_motion
+
+        out.append(import_motion(captured_path, fps=60.0))
+    out.append(benchmark_motion(seconds, seed))
+    return out
+
+
+def _per_frame_us(profile: dict, frames: int) -> dict:
+    return {k: 1e6 * v / frames for k, v in sorted(profile.items())}
+
+
+def run_solver_benchmark(motions: list[MotionSequence], repeats: int = 5, solvers=None,
+                         config: PhysicsConfig | None = None) -> dict:
+    """Stage 2 with every available QP solver on each motion, in one run: per repetition the
+    solvers run one after the other in a rotated order (so none always runs first or last),
+    each timed by wall clock and by this process's CPU time; reported are medians over the
+    repetitions, the ratio to ProxQP (today's solver) per repetition and its median, one
+    profiled run per solver (CPU microseconds per frame in dynamics, assembly, solve,
+    recover, loop, reference) and how far each solver's poses and forces are from ProxQP's and
+    from the exact solutions (ProxQP to ``EXACT_EPS``)."""
+    from dataclasses import replace
+
+    from poseaug_stream.augment.physics.config import QP_SOLVERS
+    from poseaug_stream.augment.physics.model import build_body_model
+    from poseaug_stream.augment.physics.optimize import optimize_motion
+    from poseaug_stream.augment.physics.qp_solvers import solver_available
+
+    config = config or PhysicsConfig()
+    names = [n for n in (solvers or QP_SOLVERS) if solver_available(n)]
+    missing = [n for n in (solvers or QP_SOLVERS) if n not in names]
+    for must in (BASELINE_SOLVER, config.qp_solver):
+        if must not in names:
+            raise ValueError(f"solver {must!r} (baseline or default) must be among the available solvers {names}")
+    load_before = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    per_motion = []
+    for motion in motions:
+        body = build_body_model(motion.skeleton(), mass_kg=config.body_mass_kg)
+        n = motion.num_frames
+        walls = {s: [] for s in names}
+        cpus = {s: [] for s in names}
+        results = {}
+        for rep in range(max(repeats, 1)):
+            order = names[rep % len(names):] + names[:rep % len(names)]
+            for s in order:
+                c0, w0 = time.process_time(), time.perf_counter()
+                res = optimize_motion(motion, replace(config, qp_solver=s), body=body)
+                walls[s].append(time.perf_counter() - w0)
+                cpus[s].append(time.process_time() - c0)
+                results.setdefault(s, res)
+        base = results[BASELINE_SOLVER]
+        p_base = base.motion.forward_kinematics()[1]
+        f_base = base.motion.extras["reaction_forces_n"]
+        # ProxQP to 1e-10 (x in m g): the exact solutions, to tell a solver's error from ProxQP's.
+        exact = optimize_motion(motion, replace(config, qp_solver="proxqp", eps_abs=EXACT_EPS), body=body)
+        p_exact, f_exact = exact.motion.forward_kinematics()[1], exact.motion.extras["reaction_forces_n"]
+        rows = {}
+        for s in names:
+            prof: dict[str, float] = {}
+            optimize_motion(motion, replace(config, qp_solver=s), body=body, profile=prof)
+            r = results[s]
+            ratios_cpu = [b / c for b, c in zip(cpus[BASELINE_SOLVER], cpus[s])]
+            ratios_wall = [b / c for b, c in zip(walls[BASELINE_SOLVER], walls[s])]
+            rows[s] = {
+                "frames_per_s": n / float(np.median(walls[s])),
+                "cpu_frames_per_s": n / float(np.median(cpus[s])),
+                "ratio_vs_proxqp": float(np.median(ratios_wall)),
+                "cpu_ratio_vs_proxqp": float(np.median(ratios_cpu)),
+                "cpu_ratio_vs_proxqp_range": [float(min(ratios_cpu)), float(max(ratios_cpu))],
+                "mean_iterations": r.mean_iterations, "fallback_frames": r.fallback_frames,
+                "solver_retries": r.solver_retries,
+                "max_joint_position_diff_m": float(np.abs(r.motion.forward_kinematics()[1] - p_base).max()),
+                "max_force_diff_n": float(np.abs(r.motion.extras["reaction_forces_n"] - f_base).max()),
+                "max_joint_position_diff_vs_exact_m": float(np.abs(r.motion.forward_kinematics()[1] - p_exact).max()),
+                "max_force_diff_vs_exact_n": float(np.abs(r.motion.extras["reaction_forces_n"] - f_exact).max()),
+                "profile_cpu_us_per_frame": _per_frame_us(prof, n),
+            }
+        per_motion.append({"motion": motion.name, "source": motion.source, "frames": n, "solvers": rows,
+                           "exact_fallback_frames": exact.fallback_frames})
+    default = config.qp_solver
+    worst = min(m["solvers"][default]["cpu_frames_per_s"] for m in per_motion)
+    ratio = min(m["solvers"][default]["cpu_ratio_vs_proxqp"] for m in per_motion)
+    # CPU share of the default solver's runs on the last motion: how much of a core it got.
+    load = LoadRecord(load_before[0] if load_before else None, usable_cores(),
+                      cpu_share(float(np.median(cpus[default])), float(np.median(walls[default]))))
+    goal = judge_goal({"frames_per_s_per_core_min": SOLVER_GOAL_FPS, "met": bool(worst >= SOLVER_GOAL_FPS),
+                       "solver": default, "worst_cpu_frames_per_s": worst, "worst_cpu_ratio_vs_proxqp": ratio}, load)
+    if goal["machine_quiet"] is False:
+        log.warning("%s", goal["note"])
+    return {"benchmark": "physics_qp_solvers", "default_solver": default, "baseline_solver": BASELINE_SOLVER,
+            "solvers": names, "solvers_missing": missing, "repeats": repeats, "motions": per_motion, "goal": goal,
+            "load_average_before": load_before,
+            "load_average_after": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+            "machine": {**machine_info(), **_solver_versions()}}
