@@ -53,12 +53,91 @@ def _physics(r: dict) -> list[Row]:
     return rows
 
 
+def _physics_qp(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/bench_physics_qp.json (the per-frame QP solvers of stage 2)."""
+    rows = []
+    base = r["baseline_solver"]
+    for m in r["motions"]:
+        for name, s in m["solvers"].items():
+            what = f"{m['motion']} ({m['frames']} frames), solver {name}"
+            if name == r["default_solver"]:
+                what += " (default)"
+            if name == base:
+                what += " (baseline: stage 2's solver before DAQP)"
+            lo, hi = s["cpu_ratio_vs_proxqp_range"]
+            rows.append((what, f"{s['cpu_frames_per_s']:.0f} frames/s per core (CPU time); wall {s['frames_per_s']:.0f}",
+                         f"{s['cpu_ratio_vs_proxqp']:.2f}x {base} (median of {r['repeats']}, {lo:.2f}-{hi:.2f}); "
+                         f"{s['mean_iterations']:.1f} iterations/frame, {s['fallback_frames']} fallbacks; vs {base}: "
+                         f"{s['max_joint_position_diff_m']:.1e} m, {s['max_force_diff_n']:.1e} N; vs exact: "
+                         f"{s['max_joint_position_diff_vs_exact_m']:.1e} m, {s['max_force_diff_vs_exact_n']:.1e} N"))
+        d = m["solvers"][r["default_solver"]]["profile_cpu_us_per_frame"]
+        rows.append((f"{m['motion']}: where a frame's time goes with {r['default_solver']}",
+                     ", ".join(f"{k} {v:.0f}" for k, v in sorted(d.items(), key=lambda kv: -kv[1])) + " us",
+                     "CPU microseconds per frame (dynamics: Pinocchio; assembly: objective, Schur complement, rows; "
+                     "solve: the QP solver; loop: targets, integration)"))
+    g = r["goal"]
+    rows.append(("goal: stage 2 >= %.0f frames/s per core" % g["frames_per_s_per_core_min"],
+                 f"{g['worst_cpu_frames_per_s']:.0f} frames/s ({g['solver']}, slowest motion)",
+                 f"{'met' if g['met'] else 'NOT met'}; {g['worst_cpu_ratio_vs_proxqp']:.2f}x {base} on the slowest "
+                 f"ratio; {g['note']}"))
+    la, lb = r.get("load_average_before"), r.get("load_average_after")
+    if la:
+        rows.append(("load average during the run", ", ".join(f"{x:.1f}" for x in la),
+                     "1-min, 5-min, 15-min before; after: " + ", ".join(f"{x:.1f}" for x in (lb or []))))
+    if r.get("solvers_missing"):
+        rows.append(("solvers not measured", ", ".join(r["solvers_missing"]), "package not installed"))
+    return rows
+
+
 def _augment(r: dict) -> list[Row]:
-    return [
-        ("Stage 1 unbatched: one clip and one copy at a time (baseline)", f"{r['unbatched']['frames_per_s']:,.0f} frames/s", "1.0x"),
-        ("Stage 1 batched across clips and copies", f"{r['batched']['frames_per_s']:,.0f} frames/s",
-         f"{r['speedup']:.1f}x; {r['clips']} clips x{r['times']}, N={r['candidates']} candidates, 1 torch thread"),
-    ]
+    rows: list[Row] = []
+    if "unbatched" in r:
+        rows.append(("Stage 1 unbatched: one clip and one copy at a time", f"{r['unbatched']['frames_per_s']:,.0f} frames/s",
+                     "today's code, 1.0x for the batched row's ratio"))
+    base = r.get("baseline_batched")
+    if base:
+        rows.append((f"Stage 1 batched, generation code of {r['baseline_ref'][:7]} (baseline, same run)",
+                     f"{base['frames_per_s']:,.0f} frames/s", f"{base['frames_per_cpu_s']:,.0f} frames per CPU-second"))
+    cur = r["batched"]
+    note = f"{r['clips']} clips x{r['times']}, N={r['candidates']} candidates, 1 torch thread"
+    if "speedup" in r:
+        note = f"{r['speedup']:.1f}x unbatched; " + note
+    if base:
+        note = (f"{r['speedup_vs_baseline']:.2f}x baseline wall, {r['speedup_vs_baseline_cpu_time']:.2f}x CPU time; "
+                f"{cur['frames_per_cpu_s']:,.0f} frames per CPU-second; " + note)
+    rows.append(("Stage 1 batched across clips and copies", f"{cur['frames_per_s']:,.0f} frames/s", note))
+    same = r.get("same_outputs")
+    if same:
+        rows.append(("today's copies vs the baseline's, same seed", f"{same['max_abs_rotation_diff']:.1e}",
+                     "max abs difference of the local rotations" + (" (bitwise equal)" if same["bitwise_equal"] else "")))
+    for b in r.get("batch_sizes", []):
+        rows.append((f"batch of {b['clips']} clips ({b['output_frames']:,} output frames)",
+                     f"{b['baseline']['frames_per_s']:,.0f} -> {b['current']['frames_per_s']:,.0f} frames/s",
+                     f"{b['speedup']:.2f}x wall, {b['speedup_cpu_time']:.2f}x CPU time; "
+                     f"{b['baseline']['frames_per_cpu_s']:,.0f} -> {b['current']['frames_per_cpu_s']:,.0f} per CPU-second"))
+    for name in ("baseline", "current"):
+        prof = r.get("profile", {}).get(name)
+        if not prof:
+            continue
+        wall = prof["wall_ms_profiled"]
+        parts = sorted(prof["parts"].items(), key=lambda kv: -(kv[1]["matmul_ms"] + kv[1]["other_ms"]))
+        split = ", ".join(f"{k} {100 * (v['matmul_ms'] + v['other_ms']) / wall:.0f}%"
+                          + (f" ({100 * v['matmul_ms'] / wall:.0f}% matmul)" if v["matmul_ms"] else "")
+                          for k, v in parts[:6])
+        rows.append((f"where the time goes, {'baseline' if name == 'baseline' else 'today'} (torch.profiler)",
+                     f"matmul {100 * prof['matmul_share']:.0f}%, Python {100 * prof['python_overhead_ms'] / wall:.0f}%",
+                     f"share of the profiled wall time ('Python' includes the profiler's own cost): {split}"))
+    goal = r.get("goal")
+    if goal:
+        measured = "met" if goal["met"] else "NOT met"
+        if "met_on_cpu_time" in goal:
+            measured += (f" on wall time; {'met' if goal['met_on_cpu_time'] else 'NOT met'} per CPU-second "
+                         f"({goal['frames_per_cpu_s']:,.0f})")
+        rows.append(("goal >= 5,000 frames/s batched, one thread", measured, goal["note"]))
+    if r.get("load_average_before"):
+        rows.append(("load average during the run", ", ".join(f"{x:.1f}" for x in r["load_average_before"]),
+                     "1-, 5-, 15-min before; after: " + ", ".join(f"{x:.1f}" for x in r.get("load_average_after") or [])))
+    return rows
 
 
 def _onnx(r: dict) -> list[Row]:
@@ -230,6 +309,8 @@ def _generic(r: dict) -> list[Row]:
 FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
     "protocol.json": ("Wire protocol", _protocol, "python benchmarks/bench_protocol.py"),
     "physics.json": ("PoseAugment stage 2 (physics QP)", _physics, "python benchmarks/bench_physics.py"),
+    "bench_physics_qp.json": ("PoseAugment stage 2: per-frame QP solvers (same run, ratios against ProxQP)",
+                              _physics_qp, "python benchmarks/bench_physics.py --solvers-only"),
     "onnx.json": ("TransPose ONNX streaming inference", _onnx, "python benchmarks/bench_onnx.py"),
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
