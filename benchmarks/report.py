@@ -53,6 +53,42 @@ def _physics(r: dict) -> list[Row]:
     return rows
 
 
+def _physics_qp(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/bench_physics_qp.json (the per-frame QP solvers of stage 2)."""
+    rows = []
+    base = r["baseline_solver"]
+    for m in r["motions"]:
+        for name, s in m["solvers"].items():
+            what = f"{m['motion']} ({m['frames']} frames), solver {name}"
+            if name == r["default_solver"]:
+                what += " (default)"
+            if name == base:
+                what += " (baseline: stage 2's solver before DAQP)"
+            lo, hi = s["cpu_ratio_vs_proxqp_range"]
+            rows.append((what, f"{s['cpu_frames_per_s']:.0f} frames/s per core (CPU time); wall {s['frames_per_s']:.0f}",
+                         f"{s['cpu_ratio_vs_proxqp']:.2f}x {base} (median of {r['repeats']}, {lo:.2f}-{hi:.2f}); "
+                         f"{s['mean_iterations']:.1f} iterations/frame, {s['fallback_frames']} fallbacks; vs {base}: "
+                         f"{s['max_joint_position_diff_m']:.1e} m, {s['max_force_diff_n']:.1e} N; vs exact: "
+                         f"{s['max_joint_position_diff_vs_exact_m']:.1e} m, {s['max_force_diff_vs_exact_n']:.1e} N"))
+        d = m["solvers"][r["default_solver"]]["profile_cpu_us_per_frame"]
+        rows.append((f"{m['motion']}: where a frame's time goes with {r['default_solver']}",
+                     ", ".join(f"{k} {v:.0f}" for k, v in sorted(d.items(), key=lambda kv: -kv[1])) + " us",
+                     "CPU microseconds per frame (dynamics: Pinocchio; assembly: objective, Schur complement, rows; "
+                     "solve: the QP solver; loop: targets, integration)"))
+    g = r["goal"]
+    rows.append(("goal: stage 2 >= %.0f frames/s per core" % g["frames_per_s_per_core_min"],
+                 f"{g['worst_cpu_frames_per_s']:.0f} frames/s ({g['solver']}, slowest motion)",
+                 f"{'met' if g['met'] else 'NOT met'}; {g['worst_cpu_ratio_vs_proxqp']:.2f}x {base} on the slowest "
+                 f"ratio; {g['note']}"))
+    la, lb = r.get("load_average_before"), r.get("load_average_after")
+    if la:
+        rows.append(("load average during the run", ", ".join(f"{x:.1f}" for x in la),
+                     "1-min, 5-min, 15-min before; after: " + ", ".join(f"{x:.1f}" for x in (lb or []))))
+    if r.get("solvers_missing"):
+        rows.append(("solvers not measured", ", ".join(r["solvers_missing"]), "package not installed"))
+    return rows
+
+
 def _augment(r: dict) -> list[Row]:
     rows: list[Row] = []
     if "unbatched" in r:
@@ -273,6 +309,8 @@ def _generic(r: dict) -> list[Row]:
 FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
     "protocol.json": ("Wire protocol", _protocol, "python benchmarks/bench_protocol.py"),
     "physics.json": ("PoseAugment stage 2 (physics QP)", _physics, "python benchmarks/bench_physics.py"),
+    "bench_physics_qp.json": ("PoseAugment stage 2: per-frame QP solvers (same run, ratios against ProxQP)",
+                              _physics_qp, "python benchmarks/bench_physics.py --solvers-only"),
     "onnx.json": ("TransPose ONNX streaming inference", _onnx, "python benchmarks/bench_onnx.py"),
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
