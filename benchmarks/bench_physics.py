@@ -42,7 +42,8 @@ def solvers(args) -> dict:
                          f"--solver-repeats {args.solver_repeats} --captured {args.captured}")
     atomic_write_json(args.solvers_output, result)
     for m in result["motions"]:
-        parts = [f"{name} {r['cpu_frames_per_s']:.0f}/s ({r['cpu_ratio_vs_proxqp']:.2f}x)" for name, r in m["solvers"].items()]
+        parts = [f"{name} {r['cpu_frames_per_s']:.0f}/s ({r['cpu_ratio_vs_proxqp']:.2f}x)"
+                 for name, r in m["solvers"].items()]
         print(f"{m['motion']} ({m['frames']} frames, CPU time): " + ", ".join(parts))
     print(f"load average before {result['load_average_before']}, after {result['load_average_after']}; "
           f"wrote {args.solvers_output}")
