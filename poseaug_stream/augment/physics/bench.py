@@ -235,14 +235,19 @@ def _per_frame_us(profile: dict, frames: int) -> dict:
 
 
 def run_solver_benchmark(motions: list[MotionSequence], repeats: int = 5, solvers=None,
-                         config: PhysicsConfig | None = None) -> dict:
+                         config: PhysicsConfig | None = None, today=None) -> dict:
     """Stage 2 with every available QP solver on each motion, in one run: per repetition the
     solvers run one after the other in a rotated order (so none always runs first or last),
     each timed by wall clock and by this process's CPU time; reported are medians over the
     repetitions, the ratio to ProxQP (today's solver) per repetition and its median, one
     profiled run per solver (CPU microseconds per frame in dynamics, assembly, solve,
     recover, loop, reference) and how far each solver's poses and forces are from ProxQP's and
-    from the exact solutions (ProxQP to ``EXACT_EPS``)."""
+    from the exact solutions (ProxQP to ``EXACT_EPS``).
+
+    ``today``, when given, is a function ``motion -> {"wall_s", "cpu_s", "positions",
+    "forces"}`` running stage 2 as the code was before the solver work (the benchmark script
+    runs a git checkout of it in a child process); it runs in each repetition's rotation too, and
+    every solver gets its CPU-time ratio to it and its distance to its poses and forces."""
     from dataclasses import replace
 
     from poseaug_stream.augment.physics.config import QP_SOLVERS
@@ -264,9 +269,14 @@ def run_solver_benchmark(motions: list[MotionSequence], repeats: int = 5, solver
         walls = {s: [] for s in names}
         cpus = {s: [] for s in names}
         results = {}
+        todays = []
+        runs = names + (["today"] if today is not None else [])
         for rep in range(max(repeats, 1)):
-            order = names[rep % len(names):] + names[:rep % len(names)]
+            order = runs[rep % len(runs):] + runs[:rep % len(runs)]
             for s in order:
+                if s == "today":
+                    todays.append(today(motion))
+                    continue
                 c0, w0 = time.process_time(), time.perf_counter()
                 res = optimize_motion(motion, replace(config, qp_solver=s), body=body)
                 walls[s].append(time.perf_counter() - w0)
@@ -299,11 +309,28 @@ def run_solver_benchmark(motions: list[MotionSequence], repeats: int = 5, solver
                 "max_force_diff_vs_exact_n": float(np.abs(r.motion.extras["reaction_forces_n"] - f_exact).max()),
                 "profile_cpu_us_per_frame": _per_frame_us(prof, n),
             }
-        per_motion.append({"motion": motion.name, "source": motion.source, "frames": n, "solvers": rows,
-                           "exact_fallback_frames": exact.fallback_frames})
+            if todays:
+                t_cpu = [t["cpu_s"] for t in todays]
+                rows[s]["cpu_ratio_vs_today"] = float(np.median([b / c for b, c in zip(t_cpu, cpus[s])]))
+                rows[s]["cpu_ratio_vs_today_range"] = [float(min(b / c for b, c in zip(t_cpu, cpus[s]))),
+                                                       float(max(b / c for b, c in zip(t_cpu, cpus[s])))]
+                rows[s]["max_joint_position_diff_vs_today_m"] = float(
+                    np.abs(r.motion.forward_kinematics()[1] - todays[0]["positions"]).max())
+                rows[s]["max_force_diff_vs_today_n"] = float(
+                    np.abs(r.motion.extras["reaction_forces_n"] - todays[0]["forces"]).max())
+        entry = {"motion": motion.name, "source": motion.source, "frames": n, "solvers": rows,
+                 "exact_fallback_frames": exact.fallback_frames}
+        if todays:
+            entry["today"] = {"frames_per_s": n / float(np.median([t["wall_s"] for t in todays])),
+                              "cpu_frames_per_s": n / float(np.median([t["cpu_s"] for t in todays])),
+                              "max_force_diff_vs_exact_n": float(np.abs(todays[0]["forces"] - f_exact).max()),
+                              "max_joint_position_diff_vs_exact_m": float(
+                                  np.abs(todays[0]["positions"] - p_exact).max())}
+        per_motion.append(entry)
     default = config.qp_solver
     worst = min(m["solvers"][default]["cpu_frames_per_s"] for m in per_motion)
-    ratio = min(m["solvers"][default]["cpu_ratio_vs_proxqp"] for m in per_motion)
+    ratio = min(m["solvers"][default].get("cpu_ratio_vs_today", m["solvers"][default]["cpu_ratio_vs_proxqp"])
+                for m in per_motion)
     # CPU share of the default solver's runs on the last motion: how much of a core it got.
     load = LoadRecord(load_before[0] if load_before else None, usable_cores(),
                       cpu_share(float(np.median(cpus[default])), float(np.median(walls[default]))))

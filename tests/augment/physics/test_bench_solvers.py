@@ -7,6 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from poseaug_stream.augment.physics import bench
@@ -56,3 +57,24 @@ def test_rows_in_benchmarks_md(result):
     assert rows[2][0].endswith("where a frame's time goes with daqp") and rows[2][1].endswith(" us")
     assert rows[3][0] == "goal: stage 2 >= 1500 frames/s per core"
     assert "bench_physics_qp.json" in report.FORMATTERS
+
+
+def test_todays_code_runs_in_the_same_rotation():
+    """A stand-in for the child process running the former code: one call per repetition, and
+    every solver gets its ratio to it and its distance to its poses and forces."""
+    motions = bench.solver_motions(None, seconds=0.5)
+    calls = []
+
+    def today(motion):
+        calls.append(motion.name)
+        return {"wall_s": 10.0, "cpu_s": 10.0, "positions": motion.forward_kinematics()[1],
+                "forces": np.zeros((motion.num_frames, 23, 3))}
+
+    r = bench.run_solver_benchmark(motions, repeats=3, solvers=("daqp", "proxqp"), today=today)
+    assert calls == [motions[0].name] * 3
+    (m,) = r["motions"]
+    assert m["today"]["cpu_frames_per_s"] == pytest.approx(m["frames"] / 10.0)
+    d = m["solvers"]["daqp"]
+    assert d["cpu_ratio_vs_today"] > 1.0         # 10 s of CPU for 30 frames is slower than any solver
+    f = d["max_force_diff_vs_today_n"]           # vs zero forces: the largest force component
+    assert f > 10.0 and d["max_joint_position_diff_vs_today_m"] > 0.0
