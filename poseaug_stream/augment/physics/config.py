@@ -88,8 +88,10 @@ class PhysicsConfig:
     # Body: None = the skeleton's per-joint masses (71.8 kg for the 1.70 m neutral body).
     body_mass_kg: float | None = None
     # Solver. DAQP (dual active set, warm started from the previous frame's active set) is the
-    # fastest on this small dense QP and exact up to eps_abs (BENCHMARKS.md: same joints and
-    # forces as ProxQP within 1e-6 m / 0.01 N); the others stay selectable for checks.
+    # fastest on this small dense QP (~1.5x ProxQP over the whole stage, BENCHMARKS.md) and
+    # exact up to eps_abs: joints within 1e-9 m and forces within 1e-3 N of the exact solutions,
+    # where ProxQP's own tolerance leaves up to 1.5e-2 N on a captured walk (so DAQP and ProxQP
+    # differ by that much there; 4e-3 N on noisy generated motion). The others stay selectable.
     qp_solver: str = QP_SOLVERS[0]
     # lambda is solved in units of m g, so eps_abs ~ 1e-6 m g ~ 1 mN (DAQP: its primal
     # tolerance). Warm starting ProxQP ("proxqp") from the previous frame's lambda costs more
