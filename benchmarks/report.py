@@ -69,7 +69,15 @@ def _physics_qp(r: dict) -> list[Row]:
                          f"{s['cpu_ratio_vs_proxqp']:.2f}x {base} (median of {r['repeats']}, {lo:.2f}-{hi:.2f}); "
                          f"{s['mean_iterations']:.1f} iterations/frame, {s['fallback_frames']} fallbacks; vs {base}: "
                          f"{s['max_joint_position_diff_m']:.1e} m, {s['max_force_diff_n']:.1e} N; vs exact: "
-                         f"{s['max_joint_position_diff_vs_exact_m']:.1e} m, {s['max_force_diff_vs_exact_n']:.1e} N"))
+                         f"{s['max_joint_position_diff_vs_exact_m']:.1e} m, {s['max_force_diff_vs_exact_n']:.1e} N"
+                         + (f"; {s['cpu_ratio_vs_today']:.2f}x today's stage 2, {s['max_joint_position_diff_vs_today_m']:.1e} m, "
+                            f"{s['max_force_diff_vs_today_n']:.1e} N from its results" if "cpu_ratio_vs_today" in s else "")))
+        t = m.get("today")
+        if t:
+            rows.append((f"{m['motion']}: today's stage 2 ({r.get('today_ref')}: ProxQP, former assembly; baseline)",
+                         f"{t['cpu_frames_per_s']:.0f} frames/s per core (CPU time); wall {t['frames_per_s']:.0f}",
+                         f"child process, same rotation; vs exact: {t['max_joint_position_diff_vs_exact_m']:.1e} m, "
+                         f"{t['max_force_diff_vs_exact_n']:.1e} N"))
         d = m["solvers"][r["default_solver"]]["profile_cpu_us_per_frame"]
         rows.append((f"{m['motion']}: where a frame's time goes with {r['default_solver']}",
                      ", ".join(f"{k} {v:.0f}" for k, v in sorted(d.items(), key=lambda kv: -kv[1])) + " us",
@@ -78,8 +86,8 @@ def _physics_qp(r: dict) -> list[Row]:
     g = r["goal"]
     rows.append(("goal: stage 2 >= %.0f frames/s per core" % g["frames_per_s_per_core_min"],
                  f"{g['worst_cpu_frames_per_s']:.0f} frames/s ({g['solver']}, slowest motion)",
-                 f"{'met' if g['met'] else 'NOT met'}; {g['worst_cpu_ratio_vs_proxqp']:.2f}x {base} on the slowest "
-                 f"ratio; {g['note']}"))
+                 f"{'met' if g['met'] else 'NOT met'}; lowest ratio {g['worst_cpu_ratio_vs_proxqp']:.2f}x "
+                 f"{'today' if r.get('today_ref') else base}; {g['note']}"))
     la, lb = r.get("load_average_before"), r.get("load_average_after")
     if la:
         rows.append(("load average during the run", ", ".join(f"{x:.1f}" for x in la),
