@@ -102,7 +102,7 @@ def _command() -> str:
 @stoppable("what finished is kept: run the same command again to resume")
 def _run(args: argparse.Namespace) -> int:
     from poseaug_stream.study.report import TABLE_FILE, format_table, missing_line
-    from poseaug_stream.study.runner import run_study
+    from poseaug_stream.study.scheduler import run_study
     from poseaug_stream.study.suite import SuiteConfig
 
     config = _config(args)
@@ -159,7 +159,7 @@ def _print_plan(rows: list, rates: dict, jobs: int) -> tuple[float, float, list]
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from poseaug_stream.study.runner import plan_study
+    from poseaug_stream.study.scheduler import plan_study
     from poseaug_stream.study.suite import SuiteConfig
 
     config = _config(args)
@@ -207,7 +207,7 @@ def _plan_suite(args: argparse.Namespace, suite, rates: dict) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from poseaug_stream.study.report import TABLE_FILE, missing_line, write_report
-    from poseaug_stream.study.runner import StudyRunner
+    from poseaug_stream.study.scheduler import StudyRunner
     from poseaug_stream.study.suite import SuiteConfig
     from poseaug_stream.study.suite_runner import SuiteRunner
 
@@ -219,6 +219,6 @@ def _report(args: argparse.Namespace) -> int:
               + (f"; {missing} runs not finished" if missing else ""))
         return 0
     runner = StudyRunner(config, args.output, dip=args.dip, progress=False)
-    results = write_report(runner)
+    results = write_report(runner.record())
     print(f"wrote {args.output / TABLE_FILE}" + (f"; {missing_line(results)}" if missing_line(results) else ""))
     return 0

@@ -5,8 +5,11 @@ the study builds the training set, trains TransPose on it, evaluates it on a fix
 (and DIP-IMU when given), repeats over seeds and writes a table and plots. A PoseAugment arm's
 VAE is trained on the basic set ("self") or a pretrained motion prior ("prior"). Modules:
 ``config`` (the TOML file as dataclasses), ``data`` (basic/val/test sets), ``arms`` (variants
-and their training sets), ``prior`` (the pretrained VAE's checks), ``runner`` (resumable
-execution), ``report`` (results, table, plots, costs and the runtime estimate).
+and their training sets), ``prior`` (the pretrained VAE's checks), ``scheduler`` (which units
+run, in what order, in which process, resumable), ``units`` (each unit's work), ``state``
+(``state.json`` and the unit bookkeeping), ``fingerprints`` (what makes a recorded unit still
+valid), ``record`` (a study's results as one record) and ``report`` (results, table, plots,
+costs and the runtime estimate; it reads a record, never the scheduler).
 
 A config with ``[[basic_sets]]`` is a *suite*: one study per basic set and a reference trained
 on a whole corpus, combined in one report: ``suite`` (its config), ``suite_runner``,
@@ -25,10 +28,23 @@ or ``poseaug experiment run CONFIG -o RESULTS_DIR [--quick] [--dip DIR] [--corpu
 
 from __future__ import annotations
 
-from poseaug_stream.study.config import ArmConfig, ExperimentConfig, load_config, parse_config
-from poseaug_stream.study.runner import StudyRunner, plan_study, run_study
-from poseaug_stream.study.suite import SuiteConfig, load_any, load_suite
-from poseaug_stream.study.suite_runner import SuiteRunner, plan_suite
+import importlib
+from typing import Any
 
-__all__ = ["ArmConfig", "ExperimentConfig", "StudyRunner", "SuiteConfig", "SuiteRunner", "load_any", "load_config",
-           "load_suite", "parse_config", "plan_study", "plan_suite", "run_study"]
+# Imported on first use, so that importing one module of the package (the report, the config)
+# loads only what that module needs.
+_EXPORTS = {
+    "ArmConfig": "config", "ExperimentConfig": "config", "load_config": "config", "parse_config": "config",
+    "StudyRunner": "scheduler", "plan_study": "scheduler", "run_study": "scheduler",
+    "SuiteConfig": "suite", "load_any": "suite", "load_suite": "suite",
+    "SuiteRunner": "suite_runner", "plan_suite": "suite_runner",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)

@@ -1,7 +1,7 @@
 """The suite's reference: NoAug TransPose trained once on a whole corpus (the paper's "full AMASS"
 row: how much captured data do a small basic set and augmentation stand in for?).
 
-``DIR/reference/`` is a study of its own (:class:`~.runner.StudyRunner`, resumable unit by unit):
+``DIR/reference/`` is a study of its own (:class:`~.scheduler.StudyRunner`, resumable unit by unit):
 unit ``corpus`` builds the corpus (:func:`~poseaug_stream.data.dataset.build_dataset` with the
 corpus config's selection rule, which keeps reserved clips out; resumable), then one NoAug run per
 reference seed on its train split (val = its val split; the suite's ``[transpose]`` settings,
@@ -24,7 +24,8 @@ from typing import Any
 from poseaug_stream.errors import InputError
 from poseaug_stream.study.arms import StudyError
 from poseaug_stream.study.config import ArmConfig, DataSettings, ExperimentConfig
-from poseaug_stream.study.runner import StudyRunner, fingerprint
+from poseaug_stream.study.fingerprints import fingerprint, reference_fingerprint
+from poseaug_stream.study.scheduler import StudyRunner
 
 log = logging.getLogger(__name__)
 
@@ -121,7 +122,7 @@ def evaluate_reference(runner: StudyRunner, model: ReferenceModel) -> dict[str, 
     from poseaug_stream.utils.atomic import atomic_write_json
 
     d = runner.config.data
-    fp = fingerprint("reference", model.fingerprint, runner.data_fingerprint, d.test_imu_noise, d.test_noise_seed)
+    fp = reference_fingerprint(model.fingerprint, runner.data_fingerprint, d.test_imu_noise, d.test_noise_seed)
     out_dir = runner.root / "runs" / f"_reference_s{model.seed}"
 
     def work(_resuming: bool) -> dict[str, Any]:

@@ -20,20 +20,17 @@ import os
 import platform
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from poseaug_stream.mocap.evaluate import METRIC_LABELS
 from poseaug_stream.study.arms import parse_source_tag
-from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text, read_json_object
+from poseaug_stream.study.record import RESULTS_FILE, StudyRecord
+from poseaug_stream.utils.atomic import atomic_path, atomic_write_json, atomic_write_text
 from poseaug_stream.utils.machine import cpu_model
 
-if TYPE_CHECKING:
-    from poseaug_stream.study.runner import StudyRunner
-
-RESULTS_FORMAT = "poseaug_stream.experiment_results"
-RESULTS_FILE = "results.json"
+RESULTS_FORMAT = "poseaug_stream.experiment_results"  # a file format name: kept when the code moved to study/
 TABLE_FILE = "results.md"
 TEST_SETS = ("test", "dip")
 TEST_SET_LABELS = {"test": "held-out test clips, synthetic IMU", "dip": "DIP-IMU test split (real IMU)"}
@@ -386,13 +383,14 @@ def estimate_study(plan: list[dict[str, Any]], rates: dict[str, float], kind: st
 # The whole report
 
 
-def collect_results(runner: "StudyRunner", started: str | None = None,
+def collect_results(record: StudyRecord, started: str | None = None,
                     failures: list[dict[str, str]] | None = None) -> dict[str, Any]:
-    """``results.json`` content from a runner's config and state."""
-    config = runner.config
-    units = runner.state.units
+    """``results.json`` content from a study's record (its config and unit records)."""
+    config = record.config
+    units = record.units
+    planned = record.variants
     variants, runs = [], []
-    for v in runner.variants:
+    for v in planned:
         ref = config.compare_to(v.arm)
         row = {"key": v.key, "label": v.label, "arm": v.arm.name, "kind": v.arm.kind, "factor": v.factor,
                "sigma": v.arm.sigma, "decoder": v.arm.decoder if v.source else None,
@@ -414,7 +412,7 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                                                     "trainset", "train_wall_s", "train_cpu_s", "eval_s")},
                          "spent": rec.get("spent")})
         variants.append(row)
-    baseline = runner.variants[0].key
+    baseline = planned[0].key
     reference = _reference_rows(config, units, baseline)
     if reference["rows"]:
         variants.append(reference["variant"])
@@ -447,8 +445,7 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
                             "copies": r.get("copies") or r.get("sequences"), "metrics": metrics,
                             "fallback_frames": r.get("fallback_frames") if kind == "physics" else None})
     data_rec = units.get("data", {})
-    # the study's own command line (a rewrite by `experiment report` keeps the run's)
-    command = runner.command or runner.state.command or read_json_object(runner.root / RESULTS_FILE).get("command")
+    command = record.command  # the study's own command line (a rewrite by `experiment report` keeps the run's)
     costs = stage_costs(units)
     costs["rates"] = measured_rates(units)
     return {
@@ -458,8 +455,8 @@ def collect_results(runner: "StudyRunner", started: str | None = None,
         "variants": variants, "runs": runs, "summary": summary, "sources": sources,
         "stages": {k: {"status": r.get("status"), "result": r.get("result"), "spent": r.get("spent")}
                    for k, r in units.items() if not k.startswith(("run/", "dip/"))},
-        "failures": failures or [], "costs": costs, "dip": None if runner.dip is None else str(runner.dip),
-        "missing": missing_runs(runner), "resume_command": command or default_command(runner),
+        "failures": failures or [], "costs": costs, "dip": None if record.dip is None else str(record.dip),
+        "missing": missing_runs(record), "resume_command": command or default_command(record),
         "prior": prior, "reference": reference["status"],
     }
 
@@ -491,26 +488,26 @@ def _reference_rows(config, units: dict[str, dict[str, Any]], baseline: str) -> 
     return {"variant": variant, "rows": rows, "status": status}
 
 
-def missing_runs(runner: "StudyRunner") -> list[dict[str, Any]]:
+def missing_runs(record: StudyRecord) -> list[dict[str, Any]]:
     """Every planned run that is not ``done``: variant, label, seed, status ("not started" when it
     has no record) and the error of a failed one."""
     out = []
-    for v in runner.variants:
-        for seed in runner.config.study.seeds:
-            rec = runner.state.get(f"run/{v.key}/s{seed}") or {}
+    for v in record.variants:
+        for seed in record.config.study.seeds:
+            rec = record.unit(f"run/{v.key}/s{seed}") or {}
             if rec.get("status") != "done":
                 out.append({"variant": v.key, "label": v.label, "seed": seed,
                             "status": rec.get("status") or "not started", "error": rec.get("error")})
     return out
 
 
-def default_command(runner: "StudyRunner") -> str:
-    """The command that runs (or resumes) ``runner``'s study, for a state that recorded none."""
+def default_command(record: StudyRecord) -> str:
+    """The command that runs (or resumes) ``record``'s study, for a state that recorded none."""
     import shlex
 
-    cfg = runner.config
+    cfg = record.config
     flags = {"full": "", "quick": " --quick"}.get(cfg.profile, f" --profile {shlex.quote(cfg.profile)}")
-    root = runner.root.parent if cfg.basic_set else runner.root  # a basic set's study is DIR/<slug> of its suite
+    root = record.root.parent if cfg.basic_set else record.root  # a basic set's study is DIR/<slug> of its suite
     return f"poseaug experiment run {shlex.quote(cfg.source)} -o {shlex.quote(str(root))}{flags}"
 
 
@@ -563,11 +560,13 @@ def missing_line(results: dict[str, Any]) -> str:
             f"finish them with `{results['resume_command']}`")
 
 
-def write_report(runner: "StudyRunner", started: str | None = None,
+def write_report(record: StudyRecord, started: str | None = None,
                  failures: list[dict[str, str]] | None = None) -> dict[str, Any]:
-    """Write ``results.json``, ``results.md`` and ``error_vs_factor_<test set>.png`` into the results dir."""
-    results = collect_results(runner, started, failures)
-    root = runner.root
+    """Write ``results.json``, ``results.md`` and ``error_vs_factor_<test set>.png`` into the study's
+    folder (``record.root``); ``started``: when the run that ends with this report began."""
+    results = collect_results(record, started, failures)
+    root = record.root
+    root.mkdir(parents=True, exist_ok=True)  # a record read from a folder nothing ran in yet
     atomic_write_json(root / RESULTS_FILE, results)
     for ts in TEST_SETS:
         if results["summary"].get(ts):

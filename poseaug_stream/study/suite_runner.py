@@ -16,7 +16,8 @@ from poseaug_stream.errors import InputError
 from poseaug_stream.study.reference import (
     CORPUS_DIR, corpus_fingerprint, evaluate_reference, reference_config, train_reference,
 )
-from poseaug_stream.study.runner import STATE_FILE, StudyLock, StudyRunner, StudyState, plan_study
+from poseaug_stream.study.scheduler import StudyRunner, plan_study
+from poseaug_stream.study.state import STATE_FILE, StudyLock, StudyState
 from poseaug_stream.study.suite import REFERENCE_DIR, BasicSetStudy, SuiteConfig
 from poseaug_stream.utils import signals
 
@@ -81,7 +82,8 @@ class SuiteRunner:
                     with StudyLock(runner.root):
                         for model in models:
                             evaluate_reference(runner, model)
-                        results[i] = write_report(runner, started=results[i]["started"], failures=results[i]["failures"])
+                        results[i] = write_report(runner.record(), started=results[i]["started"],
+                                                  failures=results[i]["failures"])
             return write_suite_report(self, results, reference)
 
     def report(self) -> dict[str, Any]:
@@ -92,7 +94,8 @@ class SuiteRunner:
         started = [(self.root / bs.slug / STATE_FILE).is_file() for bs in self.suite.sets]
         if not any(started):
             raise InputError(self.root, None, f"no basic set of this suite has run here (no */{STATE_FILE})")
-        results = [write_report(self.set_runner(bs)) if ok else None for bs, ok in zip(self.suite.sets, started)]
+        results = [write_report(self.set_runner(bs).record()) if ok else None
+                   for bs, ok in zip(self.suite.sets, started)]
         return write_suite_report(self, results, self._earlier_reference(self.reference_source()[1]))
 
     def _earlier_reference(self, why: str) -> dict[str, Any]:
@@ -104,7 +107,7 @@ class SuiteRunner:
         if self.suite.reference is None or not (ref_root / STATE_FILE).is_file():
             return {"status": "skipped", "reason": why}
         cfg = reference_config(self.suite.base, self.suite.name, ref_root / "cache" / CORPUS_DIR)
-        ref_results = write_report(StudyRunner(cfg, ref_root, progress=False))
+        ref_results = write_report(StudyRunner(cfg, ref_root, progress=False).record())
         done = any(r["status"] == "done" for r in ref_results["runs"])
         return {"status": "done (earlier run)" if done else "not finished", "results": ref_results,
                 "reason": f"{why}: the rows are those of an earlier run, not checked against the corpus again"}
@@ -112,7 +115,7 @@ class SuiteRunner:
 
 def plan_suite(suite: SuiteConfig, results_dir: str | Path, corpus_source: str | Path | None = None,
                progress: bool = False) -> dict[str, Any]:
-    """Every unit of every basic set (:func:`~.runner.plan_study`, data prepared in
+    """Every unit of every basic set (:func:`~.scheduler.plan_study`, data prepared in
     ``DIR/<slug>``) and of the reference (its corpus built in ``DIR/reference`` when its folder
     is known, to size it) -> ``{"sets": [{name, slug, rows}], "reference": {rows, reason}}``."""
     root = Path(results_dir)

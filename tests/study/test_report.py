@@ -126,7 +126,7 @@ sigma = 0.1
 def _partial_study(tmp_path):
     """A study folder whose run recorded its command and finished 3 of 6 runs."""
     from poseaug_stream.study.config import load_config
-    from poseaug_stream.study.runner import StudyRunner
+    from poseaug_stream.study.scheduler import StudyRunner
 
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     out = tmp_path / "results"
@@ -163,12 +163,11 @@ def test_report_of_a_partial_study_names_what_is_missing_and_the_command(tmp_pat
 
 def test_report_without_a_recorded_command_says_how_to_run_it(tmp_path):
     from poseaug_stream.study.config import load_config
+    from poseaug_stream.study.record import StudyRecord
     from poseaug_stream.study.report import TABLE_FILE, write_report
-    from poseaug_stream.study.runner import StudyRunner
 
     (tmp_path / "study.toml").write_text(STUDY_TOML)
-    runner = StudyRunner(load_config(tmp_path / "study.toml"), tmp_path / "r")
-    write_report(runner)
+    write_report(StudyRecord.read(load_config(tmp_path / "study.toml"), tmp_path / "r"))  # nothing ran there yet
     md = (tmp_path / "r" / TABLE_FILE).read_text()
     assert "- Command: not recorded (run from Python)" in md
     assert f"Finish them with `poseaug experiment run {tmp_path / 'study.toml'} -o {tmp_path / 'r'}`" in md

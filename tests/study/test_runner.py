@@ -8,7 +8,8 @@ import pytest
 
 import poseaug_stream.mocap.train as mocap_train
 from poseaug_stream.study.config import parse_config
-from poseaug_stream.study.runner import StudyState, plan_study, run_study
+from poseaug_stream.study.scheduler import plan_study, run_study
+from poseaug_stream.study.state import StudyState
 from tests.mocap.helpers import TINY_HIDDEN, write_swing_dataset
 from tests.mocks.fake_datasets import write_dip_tree
 
@@ -103,7 +104,7 @@ def test_interrupted_arm_resumes_and_changed_arms_rerun(tmp_path, data_dir, monk
 def test_one_study_per_folder(tmp_path):
     import os
 
-    from poseaug_stream.study.runner import StudyLock
+    from poseaug_stream.study.state import StudyLock
     from poseaug_stream.errors import InputError
 
     with StudyLock(tmp_path):

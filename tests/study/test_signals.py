@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from poseaug_stream.study.runner import STOP_GRACE_S
+from poseaug_stream.study.scheduler import STOP_GRACE_S
 from poseaug_stream.utils.signals import ORPHAN_GRACE_S, PARENT_POLL_S
 from tests.mocap.helpers import TINY_HIDDEN, write_swing_dataset
 

@@ -27,7 +27,8 @@ from poseaug_stream.data.dataset import load_dataset
 from poseaug_stream.data.procedural_dataset import write_motion_dataset
 from poseaug_stream.study.arms import Source
 from poseaug_stream.study.report import paired_change
-from poseaug_stream.study.runner import StudyRunner, StudyState
+from poseaug_stream.study.scheduler import StudyRunner
+from poseaug_stream.study.state import StudyState
 from poseaug_stream.study.suite import parse_suite
 from poseaug_stream.study.suite_runner import SuiteRunner, plan_suite
 from tests.mocap.helpers import TINY_HIDDEN, swing_motion

@@ -119,7 +119,7 @@ def test_report_of_a_suite_whose_second_set_has_not_started(tmp_path, capsys):
     """``experiment report`` on an interrupted suite: the finished set's table, the set not started
     and the missing reference named with what to run."""
     from poseaug_stream.cli import main
-    from poseaug_stream.study.runner import StudyRunner
+    from poseaug_stream.study.scheduler import StudyRunner
     from poseaug_stream.study.suite import load_suite
 
     config = tmp_path / "suite.toml"
