@@ -57,9 +57,18 @@ def prior_augment_fingerprint(prior_fp: str, data_fp: str, generation: Any) -> s
     return fingerprint("augment", prior_fp, data_fp, asdict(generation))
 
 
+# Every physics unit before PhysicsConfig had a qp_solver field was solved with ProxQP; hashing the
+# field only when it names another solver keeps those units (and the runs on their copies) done.
+_SOLVER_BEFORE_THE_FIELD = "proxqp"
+
+
 def physics_fingerprint(kinematic_fp: str, physics_settings: Any) -> str:
-    """Unit ``physics/<tag>[/s<seed>]``: the kinematic copies and the ``[physics]`` settings."""
-    return fingerprint("physics", kinematic_fp, physics_settings.to_dict())
+    """Unit ``physics/<tag>[/s<seed>]``: the kinematic copies and the ``[physics]`` settings
+    (``qp_solver`` left out when it is ProxQP, the solver of every study before the field existed)."""
+    settings = dict(physics_settings.to_dict())
+    if settings.get("qp_solver") == _SOLVER_BEFORE_THE_FIELD:
+        del settings["qp_solver"]
+    return fingerprint("physics", kinematic_fp, settings)
 
 
 def imu_fingerprint(stage_fp: str) -> str:

@@ -25,6 +25,7 @@ from poseaug_stream.study import fingerprints as fps
 from poseaug_stream.study.arms import decoder_times, mocap_config, plan_variants
 from poseaug_stream.study.config import load_config, parse_config
 from poseaug_stream.study.prior import PriorSettings
+from poseaug_stream.study.suite import load_suite
 
 REPO = Path(__file__).resolve().parents[2]
 COMMITTED = REPO / "benchmarks" / "results" / "experiment_bandai"
@@ -159,8 +160,18 @@ def test_the_committed_study_resumes_without_retraining():
     assert {k: v for k, v in got.items() if recorded[k] != v} == {}
 
 
-@pytest.mark.xfail(strict=True, reason="PhysicsConfig gained qp_solver (e15b145, default 'daqp', was ProxQP): "
-                   "every physics fingerprint changed, so a rerun redoes stage 2 and the runs on its copies")
 def test_todays_physics_settings_hash_as_the_committed_study():
+    # The committed studies pin qp_solver = "proxqp" (the solver they ran with); the field, added
+    # later, is hashed only for other solvers, so their units stay done.
     cfg = load_config(REPO / "examples" / "experiment_bandai.toml")
+    assert cfg.physics.qp_solver == "proxqp"
     assert fps.physics_fingerprint("k", cfg.physics) == fps.physics_fingerprint("k", PHYSICS_BEFORE)
+    prior = load_suite(REPO / "examples" / "experiment_bandai_prior.toml").base
+    assert prior.physics.qp_solver == "proxqp"
+    assert fps.physics_fingerprint("k", prior.physics) == fps.physics_fingerprint("k", PHYSICS_BEFORE)
+
+
+def test_another_solver_is_another_physics_unit():
+    cfg = load_config(REPO / "examples" / "experiment_bandai.toml")
+    daqp = replace(cfg.physics, qp_solver="daqp")
+    assert fps.physics_fingerprint("k", daqp) != fps.physics_fingerprint("k", cfg.physics)
