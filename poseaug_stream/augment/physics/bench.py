@@ -19,6 +19,7 @@ import numpy as np
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.utils.machine import LoadRecord, cpu_model, cpu_share, judge_goal, usable_cores
+from poseaug_stream.units import GRAVITY_M_S2
 
 log = logging.getLogger(__name__)
 
@@ -56,7 +57,7 @@ def stairs_figure(path, seconds: float = 6.0, seed: int = 0, config: PhysicsConf
     result = optimize_motion(motion, config)
     frames = plot_forces(result.motion, path, title=f"Generated stair climb ({motion.name}): reaction forces "
                                                      f"from stage 2")
-    mg = result.motion.skeleton().total_mass_kg * 9.81
+    mg = result.motion.skeleton().total_mass_kg * GRAVITY_M_S2
     fy = foot_vertical_forces(result.motion.extras["reaction_forces_n"])
     contact = np.asarray(motion.extras["foot_contact"], bool)
     out = {"motion": motion.name, "frames_drawn": frames, "fallback_frames": result.fallback_frames}
@@ -97,7 +98,7 @@ def jitter_acceptance(augmented_dir, originals_dir, config: PhysicsConfig | None
         tot["opt"] += w * motion_jitter(p)
         tot["e_vae"] += w * 100.0 * float(np.linalg.norm(pa - po, axis=-1).mean())
         tot["e_opt"] += w * 100.0 * float(np.linalg.norm(pp - po, axis=-1).mean())
-        mg = p.skeleton().total_mass_kg * 9.81
+        mg = p.skeleton().total_mass_kg * GRAVITY_M_S2
         tot["support"] += w * float(p.extras["reaction_forces_n"][:, :, 1].sum(axis=1).mean() / mg)
     return {"clips": len(files), "frames": n, "jitter_original": tot["orig"], "jitter_vae_only": tot["vae"],
             "jitter_optimised": tot["opt"], "optimised_over_original": tot["opt"] / tot["orig"],

@@ -38,8 +38,8 @@ import pinocchio as pin
 
 from poseaug_stream.body.rotations import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from poseaug_stream.body.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, Skeleton, load_skeleton
+from poseaug_stream.units import GRAVITY_M_S2
 
-GRAVITY_M_S2 = 9.81
 NQ = 7 + 4 * (NUM_JOINTS - 1)
 NV = 6 + 3 * (NUM_JOINTS - 1)
 

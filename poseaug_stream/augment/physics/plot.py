@@ -23,8 +23,8 @@ from poseaug_stream.body.skeleton import JOINT_NAMES, PARENTS
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError
 from poseaug_stream.utils.atomic import atomic_path
+from poseaug_stream.units import GRAVITY_M_S2
 
-G_M_S2 = 9.81
 # SMPL joints of each foot: ankle and toe joint (forces are stored for joints 1..23).
 FOOT_JOINTS = {"left": (7, 10), "right": (8, 11)}
 _COLORS = {"left": "tab:blue", "right": "tab:red", "other": "tab:green", "residual": "tab:orange", "feet": "0.72"}
@@ -92,7 +92,7 @@ def vertical_support(motion: MotionSequence) -> VerticalSupport:
     other_fy = forces[:, [j - 1 for j in others], 1]
     order = np.argsort(-other_fy.mean(axis=0))
     return VerticalSupport(fy["left"], fy["right"], other_fy.sum(axis=1), residual,
-                           motion.skeleton().total_mass_kg * G_M_S2,
+                           motion.skeleton().total_mass_kg * GRAVITY_M_S2,
                            tuple(JOINT_NAMES[others[i]] for i in order))
 
 

@@ -36,6 +36,7 @@ from scipy.linalg import lapack
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.augment.physics.model import BodyModel, FrameTerms
 from poseaug_stream.augment.physics.qp_solvers import make_dense_qp, make_solver, pad_equalities  # noqa: F401
+from poseaug_stream.units import GRAVITY_M_S2
 
 N_CONTACT = 23                 # every non-root joint may be supported
 N_LAMBDA = 3 * N_CONTACT
@@ -141,7 +142,7 @@ class ForceQP:
                                   config.max_iter, mu_in=config.qp_mu_in, primal_warm_start=config.warm_start,
                                   bounded=np.arange(1, N_LAMBDA, 3))     # only x_iy gets bounds
         # Solve for x = lambda / force_scale (body weight), so that x = O(1) whatever the mass.
-        self.force_scale = body.total_mass_kg * 9.81
+        self.force_scale = body.total_mass_kg * GRAVITY_M_S2
         self._fresh = True
         self.retries = 0          # frames solved again from a fresh solver state
         # When a dict: this thread's CPU seconds per phase ("assembly": objective, Schur

@@ -31,6 +31,7 @@ from poseaug_stream.augment.physics.qp import (
     support_coefficients,
     torque_weights,
 )
+from poseaug_stream.units import GRAVITY_M_S2
 
 _INF = 1e20
 
@@ -62,7 +63,7 @@ class ReferenceQP:
         self.body = body
         self.config = config
         self.x_prev: np.ndarray | None = None
-        self.force_scale = body.total_mass_kg * 9.81
+        self.force_scale = body.total_mass_kg * GRAVITY_M_S2
 
     def reset(self) -> None:
         self.x_prev = None

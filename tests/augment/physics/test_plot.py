@@ -12,12 +12,12 @@ from poseaug_stream.augment.physics.model import build_body_model, motion_to_con
 from poseaug_stream.augment.physics.optimize import optimize_motion
 from poseaug_stream.augment.physics.plot import (
     FOOT_JOINTS,
-    G_M_S2,
     forces_figure,
     plot_forces,
     vertical_support,
 )
 from poseaug_stream.data.procedural import generate_motion
+from poseaug_stream.units import GRAVITY_M_S2
 from poseaug_stream.errors import InputError
 
 
@@ -44,9 +44,9 @@ def test_the_supports_add_up_to_what_the_body_needs(walk):
     q = motion_to_configuration(walk.rotations, walk.trans_m, body)
     com_y = np.array([pin.centerOfMass(body.model, data, qi)[1] for qi in q])
     acc = (com_y[2:] - 2 * com_y[1:-1] + com_y[:-2]) * walk.fps**2
-    need = body.total_mass_kg * (G_M_S2 + acc)
+    need = body.total_mass_kg * (GRAVITY_M_S2 + acc)
     mg = sup.body_weight_n
-    assert mg == pytest.approx(walk.skeleton().total_mass_kg * G_M_S2)
+    assert mg == pytest.approx(walk.skeleton().total_mass_kg * GRAVITY_M_S2)
     gap = np.abs(sup.total_n[1:-1] - need) / mg
     assert gap.max() < 0.06 and gap.mean() < 0.01
     # walking: the feet carry part of the weight, the residual a visible share of the rest
