@@ -7,7 +7,8 @@ One small class with its state spelled out (:class:`PipelineState`), and one ste
 calibration flow while it runs, fill a gap before the sample
 (hold or interpolate, :mod:`.sync`), calibrate (bone orientations, global free acceleration),
 build the TransPose input, step the model, hand the :class:`PoseOutput` to every sink, and time
-it: latency is from the host read that completed the frame's bytes to after the last sink.
+it: latency is from the host read that completed the frame's bytes to after the last sink, in
+total and per stage (decode, queue, calibrate, infer, sinks: :mod:`.latency`).
 
 The estimator object carries the model's recurrent state (its weights are immutable); the
 calibration is an immutable value the state points to (a heading reset swaps it).
@@ -30,7 +31,6 @@ device frames carry real sequence numbers and are accounted in sequence, so they
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from dataclasses import dataclass, field, replace
@@ -41,6 +41,7 @@ import numpy as np
 from poseaug_stream.body.rotations import quat_wxyz_to_matrix
 from poseaug_stream.stream.calibration import ROOT_SITE, Calibration, CalibrationFlow, identity_calibration
 from poseaug_stream.stream.inference import PoseEstimator, PoseFrame, model_input
+from poseaug_stream.stream.latency import LatencyHistogram, StageLatency
 from poseaug_stream.errors import InputError
 from poseaug_stream.stream.protocol.messages import SENSOR_SITES, Command, ImuSample, MalformedFrame, site_id_of
 from poseaug_stream.stream.sample_check import unusable_quaternions
@@ -121,47 +122,6 @@ class PoseOutput:
     pose: PoseFrame | None
 
 
-class LatencyHistogram:
-    """Bounded-memory latency statistics: log-spaced bins (100 per decade, 1 us .. 100 s), so
-    percentiles are within ~2.3 % at any run length; exact count, mean and max."""
-
-    PER_DECADE = 100
-    LO_S, HI_S = 1e-6, 100.0
-
-    def __init__(self) -> None:
-        self.nbins = int(round(math.log10(self.HI_S / self.LO_S) * self.PER_DECADE)) + 2
-        self.counts = np.zeros(self.nbins, np.int64)
-        self.count = 0
-        self.total = 0.0
-        self.max = 0.0
-        self.recent = np.zeros(256)  # last 256, for a live display
-
-    def add(self, seconds: float) -> None:
-        x = max(seconds, self.LO_S * 0.5)
-        b = min(self.nbins - 1, max(0, int(math.log10(x / self.LO_S) * self.PER_DECADE) + 1))
-        self.counts[b] += 1
-        self.recent[self.count % len(self.recent)] = seconds
-        self.count += 1
-        self.total += seconds
-        self.max = max(self.max, seconds)
-
-    def percentile(self, p: float) -> float | None:
-        """The ``p``-th percentile in seconds (bin centre), None when empty."""
-        if self.count == 0:
-            return None
-        rank = p / 100.0 * (self.count - 1)
-        b = int(np.searchsorted(np.cumsum(self.counts), rank + 1))
-        if b == 0:
-            return self.LO_S
-        lo = self.LO_S * 10 ** ((b - 1) / self.PER_DECADE)
-        hi = self.LO_S * 10 ** (b / self.PER_DECADE)
-        return math.sqrt(lo * hi)
-
-    def recent_percentile(self, p: float) -> float | None:
-        n = min(self.count, len(self.recent))
-        return float(np.percentile(self.recent[:n], p)) if n else None
-
-
 @dataclass
 class StreamStats:
     """Counters of a run. ``frames``: IMU frames used (calibration included); ``poses``:
@@ -192,6 +152,7 @@ class StreamStats:
     first_frame_s: float | None = None
     last_frame_s: float | None = None
     latency: LatencyHistogram = field(default_factory=LatencyHistogram)
+    stages: StageLatency = field(default_factory=StageLatency)
 
     def rate_hz(self) -> float | None:
         if self.first_frame_s is None or self.last_frame_s is None or self.frames < 2:
@@ -245,6 +206,7 @@ class Pipeline:
         self._sink_warned: set[str] = set()
         self.sensor_flags = SensorFlags(self.sites)  # per-sensor status bits, warned once each
         self.scheduling = "normal"
+        self._infer_s = 0.0  # model time of the frame being processed (per-stage latency)
 
     # -- control (thread-safe) ---------------------------------------------------------------
 
@@ -268,6 +230,7 @@ class Pipeline:
 
     def process(self, arrival: Arrival) -> list[PoseOutput]:
         """One frame in -> the outputs it produces (none, one, or a gap fill and one)."""
+        started_s = time.perf_counter()
         st = self.state
         stats = st.stats
         frame = arrival.frame
@@ -316,6 +279,7 @@ class Pipeline:
             return []
 
         outs: list[PoseOutput] = []
+        self._infer_s = 0.0
         prev = st.last_sample
         if prev is not None:
             n = missing_samples(int(prev.time_us), t_us, 1e6 / self._rate())
@@ -327,10 +291,15 @@ class Pipeline:
                 stats.filled += n
         outs.append(self._output(sample, arrival.arrival_s, False))
         st.last_sample = sample
+        sinks_s = time.perf_counter()
         for out in outs:
             self._emit(out)
+        done_s = time.perf_counter()
         stats.poses += len(outs)
-        stats.latency.add(time.perf_counter() - arrival.arrival_s)
+        stats.latency.add(done_s - arrival.arrival_s)
+        decoded_s = arrival.arrival_s if arrival.decoded_s is None else arrival.decoded_s
+        # contiguous stages: calibrate is everything before the sinks except the model steps
+        stats.stages.stamp(arrival.arrival_s, decoded_s, started_s, sinks_s - self._infer_s, sinks_s, done_s)
         return outs
 
     def _output(self, sample: ImuSample, arrival_s: float, filled: bool) -> PoseOutput:
@@ -343,7 +312,11 @@ class Pipeline:
             st.stats.heading_resets += 1
             bone, acc = st.calibration.apply(ori, sample.acc_m_s2)
         x = model_input(bone, acc) if self._full_body else np.zeros(0, np.float32)
-        pose = self.estimator.step(x) if self.estimator is not None else None
+        pose = None
+        if self.estimator is not None:
+            t0 = time.perf_counter()
+            pose = self.estimator.step(x)
+            self._infer_s += time.perf_counter() - t0
         t = int(sample.time_us)
         return PoseOutput(int(sample.seq), t, st.clock.to_host(t * 1e-6), arrival_s, filled, sample, bone, acc, x,
                           pose)
@@ -478,7 +451,9 @@ class Pipeline:
 
     def stats_json(self) -> dict:
         """The counters as JSON: at least frames, dropped, crc_errors, latency_p50_ms,
-        latency_p99_ms, reconnects (latency = byte arrival to pose out, over the whole run)."""
+        latency_p99_ms, reconnects (latency = byte arrival to pose out, over the whole run), and
+        ``latency_ms``: count, p50/p99/max/mean of the total and of each stage of
+        :data:`~poseaug_stream.stream.latency.STAGES` over the frames that produced poses."""
         st = self.state
         s = st.stats
         src = self.source.stats
@@ -503,7 +478,7 @@ class Pipeline:
             "frames_pending": src.frames_pending,
             "latency_p50_ms": ms(lat.percentile(50)), "latency_p99_ms": ms(lat.percentile(99)),
             "latency_mean_ms": ms(lat.total / lat.count) if lat.count else None, "latency_max_ms": ms(lat.max or None),
-            "latency_frames": lat.count, "rate_hz": s.rate_hz(),
+            "latency_frames": lat.count, "latency_ms": s.stages.as_json(), "rate_hz": s.rate_hz(),
             "elapsed_s": round(time.perf_counter() - s.started_s, 3),
             "clock": {"offset_s": st.clock.offset_s, "drift_ppm": st.clock.drift_ppm},
             "sink_errors": dict(s.sink_errors), "heading_resets": s.heading_resets,

@@ -67,11 +67,14 @@ class Arrival:
             ``Ack``, ``Command`` (only on loop-back ports) or ``UnknownFrame``.
         arrival_s: host time (``time.perf_counter()``) right after the read that completed it.
         link: connection number: 0 for the first connection, +1 at every reconnect.
+        decoded_s: host time the decoder had the read's chunk decoded (None: decoded before
+            ``arrival_s``, a replay; for the pipeline's per-stage latency).
     """
 
     frame: Frame
     arrival_s: float
     link: int = 0
+    decoded_s: float | None = None
 
 
 _DECODER_FIELDS = frozenset(f.name for f in fields(DecoderStats))

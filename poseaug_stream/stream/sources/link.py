@@ -171,6 +171,7 @@ class LinkSource(Source):
         if self.raw_listener is not None:
             self.raw_listener(data)
         frames = self._decoder.feed(data)
+        decoded = time.perf_counter()
         out = []
         for f in frames:
             if isinstance(f, DeviceInfo):
@@ -178,7 +179,7 @@ class LinkSource(Source):
             elif isinstance(f, MalformedFrame):
                 self._on_malformed(f)
             self.commands.on_frame(f)
-            out.append(Arrival(f, arrival, self._link_no))
+            out.append(Arrival(f, arrival, self._link_no, decoded))
         self._poll_commands()
         return out
 
