@@ -12,7 +12,13 @@ Runs: ``python`` writer with the default scheduler and with ``--realtime`` (SCHE
 capture thread), and the C ``virtual_device`` as writer (accounting and latency). Writes
 ``benchmarks/results/stream.json`` (keeps the ``soak`` section of ``soak_stream.py``).
 
+``--latency`` (issue 19) instead measures the goal setting: default scheduler, recorder and VMC
+(to a local UDP port) on, the per-stage breakdown of every run, today's sinks on the loop's
+thread against the sinks' writer thread, interleaved in one run (A B A B ...) with the load
+before and after each, into ``benchmarks/results/stream_latency.json``.
+
     .venv/bin/python benchmarks/bench_stream.py [--seconds 60] [--model models/transpose_online.onnx]
+    .venv/bin/python benchmarks/bench_stream.py --latency [--seconds 40] [--reps 2]
 """
 
 from __future__ import annotations
@@ -35,7 +41,12 @@ from poseaug_stream.utils.atomic import atomic_write_json, read_json_object  # n
 from poseaug_stream.utils.machine import cpu_model  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results" / "stream.json"
+LATENCY_RESULTS = REPO / "benchmarks" / "results" / "stream_latency.json"
 GOAL_P99_MS = 5.0
+#: issue 19: byte arrival to pose out at 60 Hz, default scheduler, recorder and VMC on
+LATENCY_GOAL_MS = {"p50": 1.0, "p99": 3.0}
+#: the variants of ``--latency``: name -> PipelineConfig overrides
+LATENCY_VARIANTS = {"sinks_inline": {"sink_thread": False}, "sinks_thread": {"sink_thread": True}}
 
 
 def machine_info() -> dict:
@@ -89,6 +100,122 @@ def summarize(report: dict) -> dict:
     return out
 
 
+class _UdpDrain:
+    """A local UDP port the VMC sink sends to, read on a thread so no datagram is refused."""
+
+    def __init__(self) -> None:
+        import socket
+        import threading
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.datagrams = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.sock.recv(65536)
+                self.datagrams += 1
+            except TimeoutError:
+                continue
+
+    def close(self) -> int:
+        self._stop.set()
+        self._thread.join()
+        self.sock.close()
+        return self.datagrams
+
+
+def _latency_run(session, out_dir: Path, estimator, variant: str) -> dict:
+    from dataclasses import replace
+
+    from poseaug_stream.stream.mock.harness import run_session
+    from poseaug_stream.stream.sinks import VmcSink
+
+    drain = _UdpDrain()
+    overrides = LATENCY_VARIANTS[variant]
+
+    def configure(pipeline) -> None:
+        pipeline.config = replace(pipeline.config, **overrides)
+
+    load = load_avg()
+    try:
+        rep = run_session(session, out_dir, estimator, record=True, sinks=[VmcSink("127.0.0.1", drain.port)],
+                          status_every_s=0, score=False, collect=False, name=variant, on_running=configure)
+    finally:
+        received = drain.close()
+    s = rep["stream"]
+    return {"variant": variant, "config": overrides, "load_avg_before": load, "load_avg_after": load_avg(),
+            "frames": s["frames"], "dropped": s["dropped"], "poses": s["poses"], "vmc_datagrams_received": received,
+            "latency_ms": s["latency_ms"], "sink_thread": s["sink_thread"], "sink_errors": s["sink_errors"],
+            "accounting": rep["accounting"]}
+
+
+def _median(values: list) -> float | None:
+    vals = [v for v in values if v is not None]
+    return round(float(np.median(vals)), 4) if vals else None
+
+
+def latency_main(args) -> int:
+    """``--latency``: the goal setting, every variant interleaved in one run (module docstring)."""
+    from poseaug_stream.data.procedural import generate_motion
+    from poseaug_stream.stream.latency import STAGES
+    from poseaug_stream.stream.mock.scenario import capture_session, inertial_frame, random_mounting
+
+    rng = np.random.default_rng(args.seed)
+    session = capture_session([generate_motion("mixed", seconds=max(1.0, args.seconds - 14.0), seed=args.seed)],
+                              random_mounting(args.seed), inertial_frame(float(rng.uniform(0, 360)), "z"),
+                              seed=args.seed)
+    variants = [v for v in args.variants.split(",") if v]
+    results = {"machine": machine_info(), "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+               "command": "python benchmarks/bench_stream.py --latency " + " ".join(
+                   f"--{k} {getattr(args, k)}" for k in ("seconds", "reps")),
+               "setting": "60 Hz, default scheduler, mock device (Python) on a pty, recorder and VMC (local UDP) on; "
+                          "latency over the frames after the guided calibration",
+               "session": {"frames": session.imu.num_frames, "rate_hz": session.imu.fps}, "goal_ms": LATENCY_GOAL_MS,
+               "variants": {v: LATENCY_VARIANTS[v] for v in variants}, "runs": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        estimator, model_info = estimator_for(args.model, tmp)
+        results["model"] = model_info
+        for rep in range(args.reps):
+            for v in variants:
+                print(f"[{v} {rep + 1}/{args.reps}] load {load_avg()}", flush=True)
+                r = _latency_run(session, tmp / f"{v}{rep}", estimator, v)
+                r["rep"] = rep
+                t = r["latency_ms"]["total"]
+                print(f"  total p50 {t['p50_ms']} p99 {t['p99_ms']} max {t['max_ms']} ms; "
+                      + ", ".join(f"{k} p50 {r['latency_ms'][k]['p50_ms']}" for k in STAGES), flush=True)
+                results["runs"].append(r)
+    summary = {}
+    for v in variants:
+        runs = [r for r in results["runs"] if r["variant"] == v]
+        summary[v] = {k: {q: _median([r["latency_ms"][k][q] for r in runs]) for q in ("p50_ms", "p99_ms", "max_ms",
+                                                                                    "mean_ms")}
+                      for k in ("total", *STAGES)}
+        done = [r["sink_thread"]["done_ms"] for r in runs if r["sink_thread"]]
+        if done:
+            summary[v]["sinks_written"] = {q: _median([d[q] for d in done]) for q in ("p50_ms", "p99_ms", "max_ms")}
+        loads = [r["load_avg_before"][0] for r in runs if r["load_avg_before"]]
+        summary[v]["load_1min"] = [min(loads), max(loads)] if loads else None
+        t = summary[v]["total"]
+        summary[v]["goal_met"] = (t["p50_ms"] or 1e9) <= LATENCY_GOAL_MS["p50"] and (
+            t["p99_ms"] or 1e9) <= LATENCY_GOAL_MS["p99"]
+    if "sinks_inline" in summary and "sinks_thread" in summary:
+        a, b = summary["sinks_inline"]["total"], summary["sinks_thread"]["total"]
+        results["thread_vs_inline"] = {q: round(b[q] / a[q], 3) if a[q] and b[q] else None
+                                       for q in ("p50_ms", "p99_ms", "max_ms", "mean_ms")}
+    results["summary"] = summary
+    atomic_write_json(LATENCY_RESULTS, results)
+    print(json.dumps({"summary": summary, "thread_vs_inline": results.get("thread_vs_inline")}, indent=1))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="session length (preamble included)")
@@ -96,7 +223,12 @@ def main() -> int:
     ap.add_argument("--model", default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", default="default,realtime", help="python-writer runs: default and/or realtime")
+    ap.add_argument("--latency", action="store_true", help="the issue-19 goal setting instead (stream_latency.json)")
+    ap.add_argument("--reps", type=int, default=2, help="--latency: repetitions of each variant, interleaved")
+    ap.add_argument("--variants", default=",".join(LATENCY_VARIANTS), help="--latency: variants to run")
     args = ap.parse_args()
+    if args.latency:
+        return latency_main(args)
 
     from poseaug_stream.data.procedural import generate_motion
     from poseaug_stream.stream.mock.harness import run_session

@@ -48,6 +48,7 @@ from poseaug_stream.stream.sample_check import unusable_quaternions
 from poseaug_stream.stream.sensor_flags import SensorFlags
 from poseaug_stream.stream.sinks.base import Sink
 from poseaug_stream.stream.sinks.description import BASE_OUTPUTS, StreamDescription
+from poseaug_stream.stream.sinks.worker import SinkWorker
 from poseaug_stream.stream.sources.base import Arrival, Source
 from poseaug_stream.stream.sync import GAP_POLICIES, ClockMapper, fill_samples, missing_samples
 
@@ -77,6 +78,9 @@ class PipelineConfig:
     ``rate_hz``: sample rate for gap sizes (None: the source's, from ``device_info`` when sent).
     ``read_timeout_s``: how long one read waits for bytes (bounds how late a stop is noticed).
     ``realtime``: run the loop's thread with SCHED_FIFO while it runs (:mod:`.realtime`).
+    ``sink_thread``: run the sinks that do file or network I/O (``Sink.blocking_io``: recorder,
+    VMC, LSL, rerun) on a writer thread behind a bounded queue (:mod:`.sinks.worker`), so a
+    frame's latency ends when its pose is handed over; False writes them on the loop's thread.
     """
 
     gap_policy: str = "interpolate"
@@ -84,6 +88,7 @@ class PipelineConfig:
     rate_hz: float | None = None
     read_timeout_s: float = 0.02
     realtime: bool = False
+    sink_thread: bool = True
 
     def __post_init__(self) -> None:
         if self.gap_policy not in GAP_POLICIES:
@@ -207,6 +212,8 @@ class Pipeline:
         self.sensor_flags = SensorFlags(self.sites)  # per-sensor status bits, warned once each
         self.scheduling = "normal"
         self._infer_s = 0.0  # model time of the frame being processed (per-stage latency)
+        self._inline_sinks = list(self.sinks)
+        self.sink_worker: SinkWorker | None = None
 
     # -- control (thread-safe) ---------------------------------------------------------------
 
@@ -293,7 +300,7 @@ class Pipeline:
         st.last_sample = sample
         sinks_s = time.perf_counter()
         for out in outs:
-            self._emit(out)
+            self._emit(out, arrival.arrival_s)
         done_s = time.perf_counter()
         stats.poses += len(outs)
         stats.latency.add(done_s - arrival.arrival_s)
@@ -321,8 +328,10 @@ class Pipeline:
         return PoseOutput(int(sample.seq), t, st.clock.to_host(t * 1e-6), arrival_s, filled, sample, bone, acc, x,
                           pose)
 
-    def _emit(self, out: PoseOutput) -> None:
-        for sink in self.sinks:
+    def _emit(self, out: PoseOutput, arrival_s: float) -> None:
+        if self.sink_worker is not None:
+            self.sink_worker.write(out, arrival_s)
+        for sink in self._inline_sinks:
             try:
                 sink.write(out)
             except OSError as exc:  # a network or disk hiccup must not stop the capture
@@ -378,10 +387,15 @@ class Pipeline:
                                  outputs=outputs, live_stats=self.live_stats, calibration=lambda: self.calibration)
 
     def open(self) -> None:
+        threaded = [s for s in self.sinks if s.blocking_io] if self.config.sink_thread else []
+        self._inline_sinks = [s for s in self.sinks if s not in threaded]
+        self.sink_worker = SinkWorker(threaded) if threaded else None
         if self.sinks:
-            sinks = tuple(self.sinks)
+            sinks, worker = tuple(self._inline_sinks), self.sink_worker
 
             def raw_listener(data: bytes) -> None:
+                if worker is not None:
+                    worker.write_raw(data)
                 for sink in sinks:
                     sink.write_raw(data)
 
@@ -390,6 +404,8 @@ class Pipeline:
         for sink in self.sinks:
             sink.open(description)
         self.source.open()
+        if self.sink_worker is not None:
+            self.sink_worker.start()  # after the source: a source that fails to open leaves no thread
         if self.config.realtime:
             from poseaug_stream.stream.realtime import request_realtime
 
@@ -403,8 +419,12 @@ class Pipeline:
         try:
             self.source.close()
         finally:
-            for sink in self.sinks:
-                sink.close()
+            try:
+                if self.sink_worker is not None:
+                    self.sink_worker.close()  # every queued frame written before the sinks close
+            finally:
+                for sink in self.sinks:
+                    sink.close()
 
     def poses(self, seconds: float | None = None, max_frames: int | None = None,
               stop: Callable[[], bool] | None = None, idle_timeout_s: float | None = None) -> Iterator[PoseOutput]:
@@ -439,6 +459,13 @@ class Pipeline:
         for _ in self.poses(seconds, max_frames, stop, idle_timeout_s):
             pass
         return self.state.stats
+
+    def _sink_errors(self) -> dict[str, int]:
+        errs = dict(self.state.stats.sink_errors)
+        if self.sink_worker is not None:
+            for name, n in dict(self.sink_worker.errors).items():
+                errs[name] = errs.get(name, 0) + n
+        return errs
 
     def live_stats(self) -> dict:
         """:meth:`stats_json` with latency percentiles over the last 256 frames (for displays)."""
@@ -481,7 +508,8 @@ class Pipeline:
             "latency_frames": lat.count, "latency_ms": s.stages.as_json(), "rate_hz": s.rate_hz(),
             "elapsed_s": round(time.perf_counter() - s.started_s, 3),
             "clock": {"offset_s": st.clock.offset_s, "drift_ppm": st.clock.drift_ppm},
-            "sink_errors": dict(s.sink_errors), "heading_resets": s.heading_resets,
+            "sink_errors": self._sink_errors(), "sink_thread": None if self.sink_worker is None else
+            self.sink_worker.as_json(), "heading_resets": s.heading_resets,
             "sensor_flags": self.sensor_flags.as_json(),
             "calibration": None if st.calibration is None else st.calibration.method,
             "estimator": getattr(self.estimator, "name", None), "scheduling": self.scheduling,

@@ -21,6 +21,9 @@ class Sink(abc.ABC):
     """Base class: subclasses implement ``_write`` and optionally ``_open`` / ``_close``."""
 
     name = "sink"
+    #: True for sinks whose writes do file or network I/O: the pipeline runs them on its writer
+    #: thread (:mod:`.worker`, ``PipelineConfig.sink_thread``) so they never hold up a frame.
+    blocking_io = False
 
     def __init__(self) -> None:
         self._open_flag = False

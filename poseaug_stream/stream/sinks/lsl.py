@@ -53,6 +53,7 @@ class LslSink(Sink):
     description); ``outlet_factory(name, rate, source_id) -> (outlet, clock)`` is injectable (tests)."""
 
     name = "lsl"
+    blocking_io = True
 
     def __init__(self, stream_name: str = "poseaug", rate_hz: float = 60.0, source_id: str = "poseaug_stream",
                  outlet_factory: Callable | None = None):

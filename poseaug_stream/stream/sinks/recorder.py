@@ -225,6 +225,7 @@ class Recorder(Sink):
     """Records outputs (see the module docstring). ``meta`` is stored with the frames."""
 
     name = "recorder"
+    blocking_io = True
 
     def __init__(self, path: str | Path, flush_interval_s: float = 1.0, raw: bool = True, meta: dict | None = None,
                  merge_budget: float = 0.25):

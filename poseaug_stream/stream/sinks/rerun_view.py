@@ -42,6 +42,7 @@ class RerunSink(Sink):
     both; ``recording`` (an ``rr.RecordingStream``) uses a caller's stream instead (tests: memory)."""
 
     name = "rerun"
+    blocking_io = True
 
     def __init__(self, app_id: str = "poseaug_stream", view: str | None = "native", save_path: str | None = None,
                  bind: str = "127.0.0.1", port: int = DEFAULT_PORT, web_port: int = DEFAULT_WEB_PORT, every: int = 1,

@@ -174,6 +174,7 @@ class VmcSink(Sink):
     """Sends every output's pose as a VMC bundle to ``host:port`` over UDP."""
 
     name = "vmc"
+    blocking_io = True
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, skeleton: Skeleton | None = None,
                  root_offset_m: np.ndarray | None = None):
