@@ -156,8 +156,13 @@ class StreamStats:
     started_s: float = field(default_factory=time.perf_counter)
     first_frame_s: float | None = None
     last_frame_s: float | None = None
-    latency: LatencyHistogram = field(default_factory=LatencyHistogram)
     stages: StageLatency = field(default_factory=StageLatency)
+
+    @property
+    def latency(self) -> LatencyHistogram:
+        """Byte arrival to pose out of every frame so far (the breakdown's total)."""
+        self.stages.fold()
+        return self.stages.total
 
     def rate_hz(self) -> float | None:
         if self.first_frame_s is None or self.last_frame_s is None or self.frames < 2:
@@ -176,7 +181,8 @@ class PipelineState:
     last_sample: ImuSample | None = None
     last_time_us: int | None = None  # device time of the last sample used (calibration included)
     stats: StreamStats = field(default_factory=StreamStats)
-    order_cache: dict[bytes, np.ndarray | None] = field(default_factory=dict)
+    # site ids as bytes -> (order, is the identity) or None when the sites do not match
+    order_cache: dict[bytes, tuple[np.ndarray, bool] | None] = field(default_factory=dict)
 
 
 class Pipeline:
@@ -303,7 +309,6 @@ class Pipeline:
             self._emit(out, arrival.arrival_s)
         done_s = time.perf_counter()
         stats.poses += len(outs)
-        stats.latency.add(done_s - arrival.arrival_s)
         decoded_s = arrival.arrival_s if arrival.decoded_s is None else arrival.decoded_s
         # contiguous stages: calibrate is everything before the sinks except the model steps
         stats.stages.stamp(arrival.arrival_s, decoded_s, started_s, sinks_s - self._infer_s, sinks_s, done_s)
@@ -352,20 +357,24 @@ class Pipeline:
                 stats.bad_quaternions[site] = stats.bad_quaternions.get(site, 0) + 1
 
     def _in_site_order(self, sample: ImuSample) -> ImuSample | None:
-        key = bytes(np.asarray(sample.site_ids, np.uint8))
+        key = sample.site_ids.tobytes() if isinstance(sample.site_ids, np.ndarray) and \
+            sample.site_ids.dtype == np.uint8 else bytes(np.asarray(sample.site_ids, np.uint8))
         cache = self.state.order_cache
         if key not in cache:
             ids = list(key)
             want = [site_id_of(s) for s in self.sites]
             match = None not in want and sorted(ids) == sorted(want)
-            cache[key] = np.array([ids.index(w) for w in want]) if match else None
-            if cache[key] is None:
+            order = np.array([ids.index(w) for w in want]) if match else None
+            # whether the order is the identity is decided once per layout, not per frame
+            cache[key] = None if order is None else (order, bool(np.array_equal(order, np.arange(len(order)))))
+            if order is None:
                 log.error("samples carry sites %s, expected %s: skipping them", ids, want)
-        order = cache[key]
-        if order is None:
+        entry = cache[key]
+        if entry is None:
             self.state.stats.layout_errors += 1
             return None
-        if np.array_equal(order, np.arange(len(order))):
+        order, identity = entry
+        if identity:
             return replace(sample)
         return replace(sample, site_ids=sample.site_ids[order], quat_wxyz=sample.quat_wxyz[order],
                        acc_m_s2=sample.acc_m_s2[order],

@@ -53,6 +53,11 @@ def test_mock_device_and_stream_commands(tmp_path):
     device = json.loads((tmp_path / "mock.json").read_text())
     assert STATS_KEYS <= set(stats)
     assert stats["frames"] + stats["dropped"] == device["sent"] == imu.num_frames
+    # the per-stage breakdown: every stage, one count per frame received (gap fills are not frames)
+    block = stats["latency_ms"]
+    assert set(block) == {"total", "decode", "queue", "calibrate", "infer", "sinks"}
+    assert {b["count"] for b in block.values()} == {stats["frames"]} and stats["poses"] > stats["frames"]
+    assert stats["sink_thread"]["sinks"] == ["recorder", "vmc"] and stats["sink_thread"]["written"] == stats["poses"]
     assert stats["dropped"] >= device["dropped"] > 0
     assert (tmp_path / "rec.npz").is_file() and (tmp_path / "rec.raw").stat().st_size > 0
     assert (tmp_path / "rec.bvh").read_text().startswith("HIERARCHY")
