@@ -13,7 +13,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from tqdm import tqdm
 
@@ -21,6 +21,10 @@ from poseaug_stream.augment.generate import GenerationConfig, augment_motions, w
 from poseaug_stream.augment.metrics import FidelityDiversity, fidelity_diversity, jitter
 from poseaug_stream.augment.vae import MotionVAE
 from poseaug_stream.data.motion import MotionSequence, load_motion, save_motion
+
+if TYPE_CHECKING:
+    from poseaug_stream.augment.physics.config import PhysicsConfig
+    from poseaug_stream.augment.physics.executors import BatchReport
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +69,8 @@ class AugmentReport:
     outputs: list[ClipOutputs] = field(default_factory=list)
     jitter_source: float = float("nan")  # frame-weighted mean jitter of the sources, 100 m/s^3
     jitter_augmented: float = float("nan")  # the same over the copies
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (clip, error): not augmented in this run
+    physics: "BatchReport | None" = None  # stage 2, when the shards ran it (executor process/ray)
 
     @property
     def frames_per_s(self) -> float | None:
@@ -76,7 +82,8 @@ class AugmentReport:
         d = self.metrics.as_dict()
         d.update(frames_per_s=self.frames_per_s, generated_frames=self.generated_frames,
                  generation_s=round(self.generation_s, 3), sources=self.sources, skipped=self.skipped,
-                 jitter_source_100m_s3=self.jitter_source, jitter_augmented_100m_s3=self.jitter_augmented)
+                 jitter_source_100m_s3=self.jitter_source, jitter_augmented_100m_s3=self.jitter_augmented,
+                 failed=len(self.failed), errors=[{"clip": c, "error": e} for c, e in self.failed])
         return d
 
 
@@ -99,34 +106,87 @@ def _groups(clips: list[tuple[SourceClip, MotionSequence]], config: GenerationCo
         yield group
 
 
+@dataclass
+class _Collected:
+    """The read phase of a run: what is done already (measured from its files) and what is pending."""
+
+    pending: list[tuple[SourceClip, MotionSequence]] = field(default_factory=list)
+    outputs: list[ClipOutputs] = field(default_factory=list)
+    metrics: list[FidelityDiversity] = field(default_factory=list)
+    jitter: list[tuple[int, float, float]] = field(default_factory=list)  # frames, source jitter, mean copy jitter
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (clip, error)
+    skipped: int = 0
+    unoptimized: list[Path] = field(default_factory=list)  # copies on disk that stage 2 has not written
+
+
+def measure_copies(motion: MotionSequence, copies: list[MotionSequence]) -> tuple[FidelityDiversity, tuple]:
+    """Fidelity/diversity of ``copies`` against ``motion`` and (frames, source jitter, mean copy jitter)."""
+    return (fidelity_diversity(motion, copies),
+            (motion.num_frames, _jitter(motion), sum(_jitter(c) for c in copies) / len(copies)))
+
+
+def _collect(clips: list[SourceClip], out_dir: Path, fps: float, config: GenerationConfig,
+             read: Callable[[Path], MotionSequence], progress: bool) -> _Collected:
+    from poseaug_stream.errors import InputError, PoseaugError
+
+    c = _Collected()
+    for clip in tqdm(clips, desc="read", unit="clip", disable=not progress, leave=False):
+        try:
+            motion = read(clip.path)
+            if abs(motion.fps - fps) > 1e-6:
+                raise InputError(clip.path, "fps", f"is {motion.fps:g} Hz but the VAE was trained at {fps:g} Hz "
+                                 "(resample it first)")
+            paths = output_paths(out_dir, clip, config.times)
+            if all(p.is_file() for p in paths):
+                copies = [load_motion(p) for p in paths]
+                fd, jit = measure_copies(motion, copies)
+            else:
+                c.pending.append((clip, motion))
+                continue
+        except PoseaugError as exc:  # a bad clip is reported; the others go on
+            log.error("%s: skipped: %s", clip.path, exc)
+            c.failed.append((str(clip.path), str(exc)))
+            continue
+        c.metrics.append(fd)
+        c.jitter.append(jit)
+        c.unoptimized += [p for p, cp in zip(paths, copies) if "physics_fallback" not in cp.extras]
+        c.outputs.append(ClipOutputs(clip, tuple(paths), motion.num_frames, motion.fps, motion.gender))
+        c.skipped += 1
+    return c
+
+
 def augment_clips(model: MotionVAE, fps: float, clips: list[SourceClip], out_dir: str | Path,
                   config: GenerationConfig = GenerationConfig(),
-                  read: Callable[[Path], MotionSequence] = load_motion, progress: bool = True) -> AugmentReport:
-    """Augment ``clips`` into ``out_dir`` (resumable) and measure fidelity/diversity and speed."""
+                  read: Callable[[Path], MotionSequence] = load_motion, progress: bool = True,
+                  executor: str = "local", workers: int | None = None, ray_address: str | None = None,
+                  physics: "PhysicsConfig | None" = None) -> AugmentReport:
+    """Augment ``clips`` into ``out_dir`` (resumable) and measure fidelity/diversity and speed.
+
+    ``executor="local"``: stage 1 here, group after group (stage 2 is the caller's, on the files).
+    ``"process"`` / ``"ray"``: the groups are shards sent to ``workers`` worker processes or Ray
+    actors, each running stage 1 and, with ``physics``, stage 2 on its shard
+    (:mod:`~poseaug_stream.augment.scaleout`); the groups and so the copies do not depend on the
+    number of workers. A clip that cannot be read, or fails, is listed in the report's ``failed``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    metrics: list[FidelityDiversity] = []
-    outputs: list[ClipOutputs] = []
-    pending: list[tuple[SourceClip, MotionSequence]] = []
-    skipped = 0
-    jit: list[tuple[int, float, float]] = []  # frames, source jitter, mean copy jitter
-
-    def measure(motion: MotionSequence, copies: list[MotionSequence]) -> None:
-        metrics.append(fidelity_diversity(motion, copies))
-        jit.append((motion.num_frames, _jitter(motion), sum(_jitter(c) for c in copies) / len(copies)))
-
-    for clip in tqdm(clips, desc="read", unit="clip", disable=not progress, leave=False):
-        motion = read(clip.path)
-        paths = output_paths(out_dir, clip, config.times)
-        if all(p.is_file() for p in paths):
-            measure(motion, [load_motion(p) for p in paths])
-            outputs.append(ClipOutputs(clip, tuple(paths), motion.num_frames, motion.fps, motion.gender))
-            skipped += 1
-        else:
-            pending.append((clip, motion))
+    c = _collect(clips, out_dir, fps, config, read, progress)
     gen_s, gen_frames = 0.0, 0
-    groups = list(_groups(pending, config))
-    for group in tqdm(groups, desc="augment", unit="group", disable=not progress or len(groups) < 2):
+    groups = list(_groups(c.pending, config))
+    physics_report = None
+    if executor != "local":
+        from poseaug_stream.augment.scaleout import run_shards
+
+        shards = run_shards(model, fps, groups, out_dir, config, physics, executor=executor, workers=workers,
+                            ray_address=ray_address, unoptimized=c.unoptimized, progress=progress)
+        gen_s, gen_frames, physics_report = shards.generation_s, shards.generated_frames, shards.physics
+        for r in shards.clips:
+            c.metrics.append(r.metrics)
+            c.jitter.append(r.jitter)
+            c.outputs.append(r.outputs)
+        c.failed += shards.failed
+    for group in tqdm(groups if executor == "local" else [], desc="augment", unit="group",
+                      disable=not progress or len(groups) < 2):
         t0 = time.perf_counter()
         copies = augment_motions(model, [m for _, m in group], fps, config, progress=progress)
         gen_s += time.perf_counter() - t0
@@ -136,14 +196,17 @@ def augment_clips(model: MotionVAE, fps: float, clips: list[SourceClip], out_dir
                 cp.name = path.stem
                 save_motion(path, cp)
             gen_frames += motion.num_frames * config.times
-            measure(motion, cps)
-            outputs.append(ClipOutputs(clip, tuple(paths), motion.num_frames, motion.fps, motion.gender))
-    log.info("augmented %d clips (%d already done) into %s", len(pending), skipped, out_dir)
-    n = sum(f for f, _, _ in jit)
-    return AugmentReport(FidelityDiversity.combine(metrics), gen_frames, gen_s, len(clips), skipped, outputs,
-                         jitter_source=sum(f * a for f, a, _ in jit) / n if n else float("nan"),
-                         jitter_augmented=sum(f * b for f, _, b in jit) / n if n else float("nan"))
-
+            fd, jit = measure_copies(motion, cps)
+            c.metrics.append(fd)
+            c.jitter.append(jit)
+            c.outputs.append(ClipOutputs(clip, tuple(paths), motion.num_frames, motion.fps, motion.gender))
+    log.info("augmented %d clips (%d already done, %d failed) into %s", len(c.pending), c.skipped, len(c.failed),
+             out_dir)
+    n = sum(f for f, _, _ in c.jitter)
+    return AugmentReport(FidelityDiversity.combine(c.metrics), gen_frames, gen_s, len(clips), c.skipped, c.outputs,
+                         jitter_source=sum(f * a for f, a, _ in c.jitter) / n if n else float("nan"),
+                         jitter_augmented=sum(f * b for f, _, b in c.jitter) / n if n else float("nan"),
+                         failed=c.failed, physics=physics_report)
 
 
 def write_augmented_index(out_dir: str | Path, outputs: list[ClipOutputs], info: dict) -> Path:

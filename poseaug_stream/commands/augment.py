@@ -8,6 +8,7 @@ from pathlib import Path
 from poseaug_stream.utils.signals import stoppable
 
 SPLITS = ("train", "val", "test")
+SHARD_EXECUTORS = ("process", "ray")  # poseaug_stream.augment.scaleout.EXECUTORS (not imported: it loads torch)
 
 
 def _positive_int(text: str) -> int:
@@ -66,6 +67,14 @@ def register(groups) -> None:
     from poseaug_stream.commands.physics import add_physics_options
 
     add_physics_options(p)
+    p.add_argument("--executor", choices=("local",) + SHARD_EXECUTORS, default="local",
+                   help="where the two stages run: 'local' (default) = stage 1 in this process, then stage 2 "
+                        "through --physics-executor; 'process' / 'ray' = the clips in shards (the --max-rows "
+                        "groups, so the copies do not depend on the number of workers), each worker running stage "
+                        "1 and stage 2 on its shard (--physics-executor/--physics-workers unused)")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="workers of --executor process|ray (default: usable cores; with Ray: the CPUs of a local "
+                        "instance it starts, and the actors it creates)")
     p.add_argument("-o", "--output", required=True, type=Path, help="folder for <clip>_aug<k>.npz (+ index)")
     p.add_argument("--report-json", type=Path, default=None, help="write metrics and speed here")
     p.add_argument("--max-rows", type=_positive_int, default=4096, help="decoder rows per vectorised pass")
@@ -174,7 +183,19 @@ def _augment(args: argparse.Namespace) -> int:
         if not clips:
             raise InputError(args.data, args.split, "no clips in this split")
         read = load_motion
-    report = augment_clips(vae.model, vae.fps, clips, args.output, config, read=read, progress=not args.no_progress)
+    sharded = args.executor != "local"
+    physics = None
+    if sharded and not args.no_physics:
+        from poseaug_stream.commands.physics import _config  # what run_physics reads --physics-config with
+
+        physics = _config(argparse.Namespace(config=args.physics_config, mass_kg=None, position_target=None,
+                                             support=None))
+    report = augment_clips(vae.model, vae.fps, clips, args.output, config, read=read, progress=not args.no_progress,
+                           executor=args.executor, workers=args.workers, ray_address=args.ray_address,
+                           physics=physics)
+    if report.failed and len(report.failed) == len(clips):
+        clip, error = report.failed[0]
+        raise InputError(clip, None, f"no clip could be augmented ({len(clips)} failed); first: {error}")
     settings = dict(times=config.times, candidates=config.candidates, window=config.window, seed=config.seed,
                     select_on=config.select_on, latent_scale=config.latent_scale,
                     physics=not args.no_physics, vae=str(args.vae), source=str(args.input or args.data),
@@ -182,8 +203,11 @@ def _augment(args: argparse.Namespace) -> int:
     if ds is not None:
         write_augmented_index(args.output, report.outputs, settings)
     out = report.as_dict()
-    out.update(settings, threads=args.threads)
-    if not args.no_physics:
+    out.update(settings, threads=args.threads, executor=args.executor,
+               workers=args.workers if sharded else None)
+    if report.physics is not None:
+        out["physics"] = report.physics.as_dict()
+    elif not args.no_physics:
         from poseaug_stream.commands.physics import run_physics
 
         # Stage 2 optimises the written copies in place and skips copies that already carry its
@@ -202,9 +226,13 @@ def _summary(report, times: int, output: Path) -> str:
                f"e_rot {report.metrics.e_rot_deg:.2f} deg, d_rot {report.metrics.d_rot_deg:.2f} deg")
     if new == 0:
         return f"nothing to generate: all {report.skipped} sources were done before ({output}); {metrics}"
+    new -= len(report.failed)
     done_before = f" ({report.skipped} sources done before)" if report.skipped else ""
+    failed = f"; {len(report.failed)} sources FAILED (see the log and the report's errors)" if report.failed else ""
+    if new <= 0:
+        return f"nothing generated: {len(report.failed)} sources failed{done_before}; {metrics}"
     return (f"wrote {new * times} clips to {output}{done_before}: {metrics}, "
-            f"{report.frames_per_s:.0f} frames/s")
+            f"{report.frames_per_s:.0f} frames/s{failed}")
 
 
 

@@ -109,3 +109,41 @@ def test_augment_defaults_to_the_models_recommended_latent_scale(trained, tiny_d
     assert main(["augment", "--vae", str(hostile), *base, "-o", str(tmp_path / "oh")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(hostile) in err and "recommended_latent_scale" in err
+
+
+def test_augment_sharded_over_two_workers_writes_the_local_copies(trained, tiny_dataset, tmp_path):
+    common = ["augment", "--vae", str(trained / "vae.pt"), "--data", str(tiny_dataset), "--times", "2", "--no-physics",
+              "--max-rows", "16", "--no-progress", "--threads", "1"]
+    assert main(common + ["-o", str(tmp_path / "local")]) == 0
+    report = tmp_path / "r.json"
+    assert main(common + ["-o", str(tmp_path / "two"), "--executor", "process", "--workers", "2",
+                          "--report-json", str(report)]) == 0
+    r = json.loads(report.read_text())
+    assert r["executor"] == "process" and r["workers"] == 2 and r["failed"] == 0 and r["skipped"] == 0
+    local, two = load_dataset(tmp_path / "local"), load_dataset(tmp_path / "two")
+    assert [p.name for p in two.files("train")] == [p.name for p in local.files("train")]
+    assert len(two.files("train")) + len(two.files("val")) + len(two.files("test")) == 2 * 5
+    for split in ("train", "val", "test"):
+        for a, b in zip(local.files(split), two.files(split)):
+            np.testing.assert_array_equal(load_motion(a).rotations, load_motion(b).rotations)
+
+
+def test_augment_sharded_reports_a_bad_clip_and_keeps_the_others(trained, tmp_path, capsys):
+    src = tmp_path / "clips"
+    src.mkdir()
+    for s in range(2):
+        save_motion(src / f"clip{s}.npz", swing_motion(70, seed=s))
+    ds = tmp_path / "ds"
+    build_dataset([src], ds, progress=False)
+    victim = sorted((ds / "sequences").glob("*.npz"))[0]
+    victim.write_bytes(b"garbage")  # corrupted after the build: the dataset still lists it
+    report = tmp_path / "r.json"
+    assert main(["augment", "--vae", str(trained / "vae.pt"), "--data", str(ds), "--times", "2", "--no-physics",
+                 "-o", str(tmp_path / "out"), "--executor", "process", "--workers", "2", "--no-progress",
+                 "--report-json", str(report)]) == 0
+    r = json.loads(report.read_text())
+    assert r["failed"] == 1 and r["errors"][0]["clip"] == str(victim)
+    assert "1 sources FAILED" in capsys.readouterr().out
+    aug = load_dataset(tmp_path / "out")
+    names = [p.name for s in ("train", "val", "test") for p in aug.files(s)]
+    assert len(names) == 2 and not any(victim.stem in n for n in names)

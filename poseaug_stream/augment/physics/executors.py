@@ -19,6 +19,7 @@ process to another; the same process repeats itself bit for bit).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -152,7 +153,11 @@ def _run(fn: Callable, jobs: Sequence[tuple], executor: str, workers: int | None
     _run_ray(fn, jobs, workers, ray_address, on_done, on_error)
 
 
-def _run_ray(fn, jobs, workers, ray_address, on_done, on_error) -> None:
+@contextlib.contextmanager
+def ray_session(workers: int | None, ray_address: str | None):
+    """Ray ready for this process's tasks (yields the ``ray`` module): connects to ``ray_address``,
+    or uses the running instance, or starts a local one with ``workers`` CPUs and shuts it down
+    on exit."""
     try:
         import ray
     except ImportError as exc:
@@ -173,6 +178,14 @@ def _run_ray(fn, jobs, workers, ray_address, on_done, on_error) -> None:
         ray.init(**kwargs)
         started = True
     try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _run_ray(fn, jobs, workers, ray_address, on_done, on_error) -> None:
+    with ray_session(workers, ray_address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(fn)
         refs = {task.remote(*job): i for i, job in enumerate(jobs)}
         pending = list(refs)
@@ -183,9 +196,6 @@ def _run_ray(fn, jobs, workers, ray_address, on_done, on_error) -> None:
                     on_done(refs[ref], ray.get(ref))
                 except Exception as exc:  # noqa: BLE001 - RayTaskError wraps the worker's error
                     on_error(refs[ref], getattr(exc, "cause", None) or exc)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def _progress_bar(total: int, enabled: bool):
