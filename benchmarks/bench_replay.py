@@ -11,6 +11,9 @@ One run, interleaved repetitions (medians), the load before each:
   the first frame is not separable, so it is included), with ``--quiet``, with the status line,
   and with ``--record``.
 
+``onnx_options``: the model alone with 1 intra-op thread (the default), 2 threads spinning and 2
+threads not spinning (``session.intra_op.allow_spinning``), interleaved.
+
 Writes ``benchmarks/results/replay.json``.
 
     .venv/bin/python benchmarks/bench_replay.py [--seconds 60] [--reps 3] [--model PATH]
@@ -36,6 +39,8 @@ from poseaug_stream.utils.atomic import atomic_write_json  # noqa: E402
 
 RESULTS = REPO / "benchmarks" / "results" / "replay.json"
 GOAL_FRAMES_PER_S = 1500.0  # 25x real time at 60 Hz
+#: model-only variants: name -> (intra-op threads, allow_spinning)
+ONNX_OPTIONS = {"1thread": (1, False), "2threads_spin": (2, True), "2threads_nospin": (2, False)}
 
 
 def _model_only(estimator, inputs: np.ndarray) -> float:
@@ -81,6 +86,7 @@ def main() -> int:
     from poseaug_stream.imu.transpose_input import imu_transpose_input
     from poseaug_stream.stream.inference import DEFAULT_MODEL, OnnxPoseEstimator
     from poseaug_stream.stream.mock.scenario import capture_session, inertial_frame, random_mounting
+    from poseaug_stream.stream.onnx_runtime import OnnxPoseStreamer, load_model
 
     model = Path(args.model) if args.model else DEFAULT_MODEL
     session = capture_session([generate_motion("mixed", seconds=max(1.0, args.seconds - 14.0), seed=args.seed)],
@@ -92,6 +98,7 @@ def main() -> int:
                "model": str(model.relative_to(REPO) if model.is_relative_to(REPO) else model),
                "frames": session.imu.num_frames, "goal_frames_per_s": GOAL_FRAMES_PER_S, "runs": []}
     variants = {"cli_quiet": ["--quiet"], "cli_status": [], "cli_record": ["--quiet", "--record"]}
+    option_models: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = tmp / "session.npz"
@@ -106,6 +113,10 @@ def main() -> int:
             for name, extra in variants.items():
                 extra = [*extra, str(tmp / "rec.npz")] if name == "cli_record" else extra
                 run["frames_per_s"][name] = round(_cli(path, str(model), tmp, extra), 1)
+            for name, (threads, spin) in ONNX_OPTIONS.items():
+                if name not in option_models:
+                    option_models[name] = OnnxPoseStreamer(load_model(model, threads=threads, allow_spinning=spin))
+                run["frames_per_s"][f"model_{name}"] = round(_model_only(option_models[name], inputs), 1)
             run["load_avg_after"] = load_avg()
             print(json.dumps(run), flush=True)
             results["runs"].append(run)

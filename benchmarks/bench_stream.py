@@ -14,8 +14,9 @@ capture thread), and the C ``virtual_device`` as writer (accounting and latency)
 
 ``--latency`` (issue 19) instead measures the goal setting: default scheduler, recorder and VMC
 (to a local UDP port) on, the per-stage breakdown of every run, today's sinks on the loop's
-thread against the sinks' writer thread, interleaved in one run (A B A B ...) with the load
-before and after each, into ``benchmarks/results/stream_latency.json``.
+thread against the sinks' writer thread (and that with ``--realtime``, for reference), interleaved
+in one run (A B C A B C ...) with the load before and after each, into
+``benchmarks/results/stream_latency.json``.
 
     .venv/bin/python benchmarks/bench_stream.py [--seconds 60] [--model models/transpose_online.onnx]
     .venv/bin/python benchmarks/bench_stream.py --latency [--seconds 40] [--reps 2]
@@ -46,7 +47,8 @@ GOAL_P99_MS = 5.0
 #: issue 19: byte arrival to pose out at 60 Hz, default scheduler, recorder and VMC on
 LATENCY_GOAL_MS = {"p50": 1.0, "p99": 3.0}
 #: the variants of ``--latency``: name -> PipelineConfig overrides
-LATENCY_VARIANTS = {"sinks_inline": {"sink_thread": False}, "sinks_thread": {"sink_thread": True}}
+LATENCY_VARIANTS = {"sinks_inline": {"sink_thread": False}, "sinks_thread": {"sink_thread": True},
+                    "sinks_thread_realtime": {"sink_thread": True, "realtime": True}}
 
 
 def machine_info() -> dict:
@@ -153,6 +155,7 @@ def _latency_run(session, out_dir: Path, estimator, variant: str) -> dict:
     return {"variant": variant, "config": overrides, "load_avg_before": load, "load_avg_after": load_avg(),
             "frames": s["frames"], "dropped": s["dropped"], "poses": s["poses"], "vmc_datagrams_received": received,
             "latency_ms": s["latency_ms"], "sink_thread": s["sink_thread"], "sink_errors": s["sink_errors"],
+            "scheduling": s["scheduling"],
             "accounting": rep["accounting"]}
 
 

@@ -184,6 +184,54 @@ def _stream(r: dict) -> list[Row]:
     return rows
 
 
+def _stream_latency(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/stream_latency.json (issue 19: the per-stage breakdown, recorder
+    and VMC on, sinks on the loop's thread against the sinks' writer thread, same run)."""
+    labels = {"sinks_inline": "sinks on the loop's thread (before)", "sinks_thread": "sinks on the writer thread (now)",
+              "sinks_thread_realtime": "sinks on the writer thread, --realtime (SCHED_FIFO)"}
+    goal = r["goal_ms"]
+    rows = []
+    for name, v in r["summary"].items():
+        t = v["total"]
+        load = v.get("load_1min") or []
+        load_txt = f"load {load[0]:.1f}-{load[1]:.1f}" if load else "load not recorded"
+        stages = ", ".join(f"{k} {v[k]['p50_ms']:.2f}/{v[k]['p99_ms']:.2f}" for k in ("decode", "queue", "calibrate",
+                                                                                      "infer", "sinks"))
+        sent = v.get("sinks_written")
+        sent_txt = f"; written by the sinks p50 {sent['p50_ms']:.2f} / p99 {sent['p99_ms']:.2f} ms" if sent else ""
+        rows.append((f"60 Hz, recorder + VMC on, {labels.get(name, name)}: byte arrival to pose out",
+                     f"p50 {t['p50_ms']:.2f} ms, p99 {t['p99_ms']:.2f} ms, max {t['max_ms']:.2f} ms",
+                     f"{load_txt}; stages p50/p99 ms: {stages}{sent_txt}; goal p50 <= {goal['p50']:g} ms, p99 <= "
+                     f"{goal['p99']:g} ms {'met' if v['goal_met'] else 'NOT met'}"))
+    ratio = r.get("thread_vs_inline")
+    if ratio:
+        rows.append(("writer thread / loop's thread (same run)", f"p50 {ratio['p50_ms']:.2f}x, p99 {ratio['p99_ms']:.2f}x",
+                     f"medians of {len(r['runs']) // max(1, len(r['summary']))} interleaved runs per variant, "
+                     f"{r['session']['frames']}-frame sessions"))
+    return rows
+
+
+def _replay(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/replay.json (issue 19: offline replay throughput at --speed 0)."""
+    med, ratio = r["median_frames_per_s"], r["ratio_to_model_only"]
+    load = r.get("load_1min") or []
+    load_txt = f"load {load[0]:.1f}-{load[1]:.1f}" if load else "load not recorded"
+    labels = {"model_only": "ONNX model alone, 1 thread, frame by frame (ceiling)",
+              "pipeline": "Pipeline on a ReplaySource at speed 0, in process",
+              "cli_quiet": "`poseaug stream --replay --speed 0 --quiet`",
+              "cli_status": "`poseaug stream --replay --speed 0` (status line)",
+              "cli_record": "`poseaug stream --replay --speed 0 --quiet --record`",
+              "model_1thread": "model alone, 1 intra-op thread", "model_2threads_spin": "model alone, 2 threads spinning",
+              "model_2threads_nospin": "model alone, 2 threads not spinning"}
+    rows = []
+    for name, fps in med.items():
+        note = f"{ratio[name]:.2f}x the model alone; {load_txt}"
+        if name == "cli_quiet":
+            note += f"; goal >= {r['goal_frames_per_s']:,.0f} frames/s {'met' if r['goal_met'] else 'NOT met'}"
+        rows.append((labels.get(name, name), f"{fps:,.0f} frames/s", note))
+    return rows
+
+
 def _qemu_device(r: dict) -> list[Row]:
     i, s, q = r["image"], r["stream"], r["qemu"]
     acc = s.get("accounting") or {}
@@ -230,6 +278,29 @@ def _study(r: dict) -> list[Row]:
             rel = s["rel"]
             pm = lambda m: f"{rel[m]['mean']:+.1f} ± {rel[m]['std']:.1f} %"  # noqa: E731
             rows.append((v["label"], f"pos {pm('pos_cm')}, ang {pm('ang_deg')}", f"vs NoAug, same seed; {seeds}"))
+    return rows
+
+
+def _scaleout(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/scaleout.json (issue 19: stage 1 + stage 2 through Ray, 1 worker vs 2)."""
+    c, s = r["corpus"], r["settings"]
+    load = r.get("load_average_1m_range") or []
+    load_txt = f"1-min load {load[0]:.1f}-{load[1]:.1f} on {r['machine']['usable_cores']} cores" if load else "load not recorded"
+    rows = [("corpus subset", f"{c['clips']} clips, {c['frames']:,} frames, {c['minutes']:.1f} min",
+             f"{c['dataset']} {c['split']} split, evenly spaced; x{s['times']} copies = {c['output_frames']:,} output "
+             f"frames, N={s['candidates']}, max_rows {s['max_rows']} per shard, physics {s['physics_qp_solver']}")]
+    for w in ("1", "2"):
+        walls = ", ".join(f"{x['wall_s']:.1f}" for x in r["runs"] if str(x["workers"]) == w)
+        rows.append((f"stage 1 + stage 2 through Ray, {w} worker{'s' if w != '1' else ''} (1 torch thread each)",
+                     f"{r['median_wall_s'][w]:.1f} s median wall",
+                     f"runs {walls} s (interleaved); {c['output_frames'] / r['median_wall_s'][w]:,.0f} output frames/s"))
+    goal = r["goal"]
+    rows.append(("2 workers / 1 worker", f"{r['ratio']:.2f}x",
+                 f"pairs {', '.join(f'{x:.2f}' for x in r['pair_ratios'])}; goal >= {goal['ratio_at_least']:g}x "
+                 f"{'met' if goal['met'] else 'NOT met'}; {load_txt}: shared cores make the ratio pessimistic"))
+    d = r["max_abs_diff_1_vs_2_workers"]
+    rows.append(("copies of 1 vs 2 workers", f"{d:.1e}", "max abs difference over every array of every file"
+                 + (" (bitwise the same files)" if d == 0 else "")))
     return rows
 
 
@@ -321,12 +392,18 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
                               _physics_qp, "python benchmarks/bench_physics.py --solvers-only"),
     "onnx.json": ("TransPose ONNX streaming inference", _onnx, "python benchmarks/bench_onnx.py"),
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
+    "stream_latency.json": ("Live latency per stage (issue 19: 60 Hz, default scheduler, recorder and VMC on)",
+                            _stream_latency, "python benchmarks/bench_stream.py --latency"),
+    "replay.json": ("Offline replay throughput (--speed 0, shipped ONNX model)", _replay,
+                    "python benchmarks/bench_replay.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
     "fuzz_protocol.json": ("Wire protocol fuzz run (hostile device)", _fuzz_protocol, "python benchmarks/fuzz_protocol.py"),
     "model_cards.json": ("Shipped pose models, re-scored from the shipped ONNX (model cards)", _model_cards,
                          "python benchmarks/model_cards.py"),
     "motion_prior.json": ("Shipped motion prior: fidelity/diversity on data it never saw (model card)", _motion_prior,
                           "python benchmarks/prior_card.py"),
+    "scaleout.json": ("Augmentation scale-out: stage 1 + stage 2 through Ray, 1 worker vs 2 (issue 19)", _scaleout,
+                      "python benchmarks/bench_scaleout.py --data BANDAI_DS2_DATASET"),
     "startup.json": ("Start-up of the live side (no torch on the live path)", _startup,
                      "python benchmarks/bench_startup.py"),
     "qemu_device.json": ("Device library on an emulated Cortex-M3 (QEMU mps2-an385, pty UART, shipped ONNX model)",

@@ -42,12 +42,18 @@ def state_shapes(config: TransPoseConfig) -> dict[str, tuple[int, ...]]:
     return {**out, "last_feet": (1, 2, 3), "trans": (1, 3), "started": (1, 1)}
 
 
-def session_options(threads: int = 1):
+def session_options(threads: int = 1, allow_spinning: bool = False):
     """onnxruntime options for low, steady per-frame latency: one intra-op thread (no thread
-    pool hand-offs), sequential execution, all graph optimisations (the float16 casts fold away)."""
+    pool hand-offs), sequential execution, all graph optimisations (the float16 casts fold away).
+
+    ``allow_spinning``: with ``threads`` > 1, let pool threads spin between frames. Off: on two
+    shared cores a spinning pool competes with the loop itself (measured in
+    ``benchmarks/bench_replay.py``: 2 threads spinning were slower than 2 threads not spinning,
+    and both slower than 1 thread, which has no pool to spin)."""
     import onnxruntime as ort
 
     so = ort.SessionOptions()
+    so.add_session_config_entry("session.intra_op.allow_spinning", "1" if allow_spinning else "0")
     so.intra_op_num_threads = int(threads)
     so.inter_op_num_threads = 1
     so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
@@ -109,14 +115,14 @@ class OnnxPoseModel:
     metadata: Mapping[str, str] = field(repr=False)
 
 
-def load_model(model_path: str | Path, *, threads: int = 1) -> OnnxPoseModel:
+def load_model(model_path: str | Path, *, threads: int = 1, allow_spinning: bool = False) -> OnnxPoseModel:
     """Open an exported online TransPose; an unreadable file, a foreign graph or metadata that
     does not match the graph is an :class:`InputError` naming the file and field."""
     import onnxruntime as ort
 
     path = check_input_file(model_path, "model file")
     try:
-        session = ort.InferenceSession(str(path), session_options(threads), providers=["CPUExecutionProvider"])
+        session = ort.InferenceSession(str(path), session_options(threads, allow_spinning), providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own types for unreadable models
         raise InputError(path, None, f"not a loadable ONNX model ({str(exc).splitlines()[0][:200]})") from None
     meta = MetadataReader(path, session.get_modelmeta().custom_metadata_map, "ONNX metadata")

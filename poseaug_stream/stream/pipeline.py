@@ -459,6 +459,8 @@ class Pipeline:
                     break
                 for a in arrivals:
                     yield from self.process(a)
+                if self.sink_worker is not None:
+                    self.sink_worker.flush_raw()  # chunks that completed no pose (calibration, other frames)
         finally:
             self.close()
 

@@ -2,8 +2,10 @@
 
 The live loop hands each output to :meth:`SinkWorker.write` (a put on a bounded queue, a few
 microseconds) and goes back to reading; the worker thread writes it to every sink it runs, in
-order, raw byte chunks included (:meth:`write_raw` goes through the same queue, so a sink sees
-chunks and outputs in the order the loop produced them). Nothing is dropped: a full queue
+order, raw byte chunks included (:meth:`write_raw` keeps them until the next output or
+:meth:`flush_raw`, then they go through the same queue, so a sink sees chunks and outputs in the
+order the loop produced them, and the thread is woken once per frame, after the loop's work on
+it, not in the middle of decoding it). Nothing is dropped: a full queue
 makes the loop wait (counted in ``full_waits``), and :meth:`close` drains the queue before
 it returns, so the sinks can be closed after it with every frame written.
 
@@ -41,6 +43,7 @@ class SinkWorker:
         self._thread: threading.Thread | None = None
         self._failure: BaseException | None = None
         self._warned: set[str] = set()
+        self._raw: list[bytes] = []  # chunks read since the last put (the loop's thread only)
         self.errors: dict[str, int] = {}
         self.written = 0  # outputs written to every sink
         self.full_waits = 0
@@ -58,11 +61,21 @@ class SinkWorker:
             self._thread.start()
 
     def write(self, out, arrival_s: float) -> None:
-        """Queue one output (``arrival_s``: when its bytes were read, for :attr:`done`)."""
+        """Queue one output, after the raw chunks read before it (``arrival_s``: when its bytes
+        were read, for :attr:`done`)."""
+        self.flush_raw()
         self._put(("pose", out, arrival_s))
 
     def write_raw(self, data: bytes) -> None:
-        self._put(("raw", data, 0.0))
+        """Keep a raw chunk for the next :meth:`write` or :meth:`flush_raw` (no wake-up now)."""
+        self._raw.append(data)
+
+    def flush_raw(self) -> None:
+        """Queue the raw chunks kept so far (the loop calls it after each read's frames)."""
+        if self._raw:
+            chunks, self._raw = self._raw, []
+            for data in chunks:
+                self._put(("raw", data, 0.0))
 
     def _put(self, item) -> None:
         self._raise_failure()
@@ -78,6 +91,7 @@ class SinkWorker:
     def close(self) -> None:
         """Write everything queued, stop the thread (the sinks stay open: their owner closes them)."""
         if self._thread is not None:
+            self.flush_raw()
             self._queue.put(_STOP)
             self._thread.join()
             self._thread = None
