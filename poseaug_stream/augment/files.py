@@ -4,7 +4,9 @@ Each source clip ``<stem>`` becomes ``<out>/<stem>_aug<k>.npz`` for ``k < times`
 format, :func:`~poseaug_stream.data.motion.save_motion`). A source whose outputs all exist is not
 generated again (its copies are read back for the metrics), so an interrupted run continues where
 it stopped. Pending clips are taken in groups small enough for one vectorised pass each
-(``GenerationConfig.max_rows``); a group is written as soon as it is generated.
+(``GenerationConfig.max_rows``); a group is written as soon as it is generated. The groups are
+also the shards that ``executor="process"|"ray"`` hands to workers running both stages
+(:mod:`~poseaug_stream.augment.scaleout`). A clip that cannot be read is reported and skipped.
 """
 
 from __future__ import annotations
@@ -126,7 +128,7 @@ def measure_copies(motion: MotionSequence, copies: list[MotionSequence]) -> tupl
 
 
 def _collect(clips: list[SourceClip], out_dir: Path, fps: float, config: GenerationConfig,
-             read: Callable[[Path], MotionSequence], progress: bool) -> _Collected:
+             read: Callable[[Path], MotionSequence], progress: bool, keep_going: bool) -> _Collected:
     from poseaug_stream.errors import InputError, PoseaugError
 
     c = _Collected()
@@ -144,6 +146,8 @@ def _collect(clips: list[SourceClip], out_dir: Path, fps: float, config: Generat
                 c.pending.append((clip, motion))
                 continue
         except PoseaugError as exc:  # a bad clip is reported; the others go on
+            if not keep_going:
+                raise
             log.error("%s: skipped: %s", clip.path, exc)
             c.failed.append((str(clip.path), str(exc)))
             continue
@@ -159,18 +163,20 @@ def augment_clips(model: MotionVAE, fps: float, clips: list[SourceClip], out_dir
                   config: GenerationConfig = GenerationConfig(),
                   read: Callable[[Path], MotionSequence] = load_motion, progress: bool = True,
                   executor: str = "local", workers: int | None = None, ray_address: str | None = None,
-                  physics: "PhysicsConfig | None" = None) -> AugmentReport:
+                  physics: "PhysicsConfig | None" = None, keep_going: bool = False) -> AugmentReport:
     """Augment ``clips`` into ``out_dir`` (resumable) and measure fidelity/diversity and speed.
 
     ``executor="local"``: stage 1 here, group after group (stage 2 is the caller's, on the files).
     ``"process"`` / ``"ray"``: the groups are shards sent to ``workers`` worker processes or Ray
     actors, each running stage 1 and, with ``physics``, stage 2 on its shard
     (:mod:`~poseaug_stream.augment.scaleout`); the groups and so the copies do not depend on the
-    number of workers. A clip that cannot be read, or fails, is listed in the report's ``failed``.
+    number of workers. ``keep_going``: a clip that cannot be read, or fails, is listed in the
+    report's ``failed`` and the others go on; else the first bad read raises, and a failure in a
+    shard raises once every shard has finished (what was written is kept either way).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    c = _collect(clips, out_dir, fps, config, read, progress)
+    c = _collect(clips, out_dir, fps, config, read, progress, keep_going)
     gen_s, gen_frames = 0.0, 0
     groups = list(_groups(c.pending, config))
     physics_report = None
@@ -185,6 +191,11 @@ def augment_clips(model: MotionVAE, fps: float, clips: list[SourceClip], out_dir
             c.jitter.append(r.jitter)
             c.outputs.append(r.outputs)
         c.failed += shards.failed
+        if shards.failed and not keep_going:
+            from poseaug_stream.errors import PoseaugError
+
+            clip, error = shards.failed[0]
+            raise PoseaugError(f"{clip}: {error} ({len(shards.failed)} clips failed; the others were written)")
     for group in tqdm(groups if executor == "local" else [], desc="augment", unit="group",
                       disable=not progress or len(groups) < 2):
         t0 = time.perf_counter()

@@ -192,7 +192,7 @@ def _augment(args: argparse.Namespace) -> int:
                                              support=None))
     report = augment_clips(vae.model, vae.fps, clips, args.output, config, read=read, progress=not args.no_progress,
                            executor=args.executor, workers=args.workers, ray_address=args.ray_address,
-                           physics=physics)
+                           physics=physics, keep_going=True)
     if report.failed and len(report.failed) == len(clips):
         clip, error = report.failed[0]
         raise InputError(clip, None, f"no clip could be augmented ({len(clips)} failed); first: {error}")

@@ -15,6 +15,7 @@ from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.augment.representation import FrameNormalizer, motion_to_frames
 from poseaug_stream.augment.vae import MotionVAE
 from poseaug_stream.data.motion import load_motion, save_motion
+from poseaug_stream.errors import InputError
 
 from .helpers import single_thread, swing_motion  # noqa: F401 (autouse fixture)
 
@@ -132,8 +133,10 @@ def test_a_bad_clip_is_reported_and_the_others_finish(clips, model, tmp_path):
     m.fps = 120.0
     save_motion(wrong_fps, m)
     items = [clips[0], SourceClip(bad, "train"), SourceClip(wrong_fps, "train"), clips[2]]
+    with pytest.raises(InputError, match="bad.npz"):  # not asked to keep going: the bad read stops the run
+        augment_clips(model, 60.0, items, tmp_path / "out", CONFIG, progress=False, executor="process", workers=2)
     report = augment_clips(model, 60.0, items, tmp_path / "out", CONFIG, progress=False, executor="process",
-                           workers=2)
+                           workers=2, keep_going=True)
     assert [o.clip.name for o in report.outputs] == ["clip0", "clip2"]
     assert [c for c, _ in report.failed] == [str(bad), str(wrong_fps)]
     assert "fps" in report.failed[1][1] and "120 Hz" in report.failed[1][1]
