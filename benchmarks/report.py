@@ -205,9 +205,14 @@ def _stream_latency(r: dict) -> list[Row]:
                      f"{goal['p99']:g} ms {'met' if v['goal_met'] else 'NOT met'}"))
     ratio = r.get("thread_vs_inline")
     if ratio:
-        rows.append(("writer thread / loop's thread (same run)", f"p50 {ratio['p50_ms']:.2f}x, p99 {ratio['p99_ms']:.2f}x",
+        inline, sent = r["summary"]["sinks_inline"]["total"], r["summary"]["sinks_thread"].get("sinks_written")
+        sent_txt = (f"; the pose as written by the sinks (VMC datagram sent): p50 {sent['p50_ms'] / inline['p50_ms']:.2f}x,"
+                    f" p99 {sent['p99_ms'] / inline['p99_ms']:.2f}x the loop's-thread total") if sent else ""
+        rows.append(("writer thread / loop's thread, byte arrival to pose out (same run)",
+                     f"p50 {ratio['p50_ms']:.2f}x, p99 {ratio['p99_ms']:.2f}x",
                      f"medians of {len(r['runs']) // max(1, len(r['summary']))} interleaved runs per variant, "
-                     f"{r['session']['frames']}-frame sessions"))
+                     f"{r['session']['frames']}-frame sessions ({r['runs'][0]['latency_ms']['total']['count']} "
+                     f"after the calibration){sent_txt}"))
     return rows
 
 
@@ -221,7 +226,7 @@ def _replay(r: dict) -> list[Row]:
               "cli_quiet": "`poseaug stream --replay --speed 0 --quiet`",
               "cli_status": "`poseaug stream --replay --speed 0` (status line)",
               "cli_record": "`poseaug stream --replay --speed 0 --quiet --record`",
-              "model_1thread": "model alone, 1 intra-op thread", "model_2threads_spin": "model alone, 2 threads spinning",
+              "model_1thread": "model alone, 1 intra-op thread (again, in the options rotation)", "model_2threads_spin": "model alone, 2 threads spinning",
               "model_2threads_nospin": "model alone, 2 threads not spinning"}
     rows = []
     for name, fps in med.items():
@@ -288,7 +293,7 @@ def _scaleout(r: dict) -> list[Row]:
     load_txt = f"1-min load {load[0]:.1f}-{load[1]:.1f} on {r['machine']['usable_cores']} cores" if load else "load not recorded"
     rows = [("corpus subset", f"{c['clips']} clips, {c['frames']:,} frames, {c['minutes']:.1f} min",
              f"{c['dataset']} {c['split']} split, evenly spaced; x{s['times']} copies = {c['output_frames']:,} output "
-             f"frames, N={s['candidates']}, max_rows {s['max_rows']} per shard, physics {s['physics_qp_solver']}")]
+             f"frames, N={s['candidates']}, max_rows {s['max_rows']} per shard, physics {s['physics_qp_solver']}, Ray workers at nice {s.get('ray_worker_niceness', '?')}")]
     for w in ("1", "2"):
         walls = ", ".join(f"{x['wall_s']:.1f}" for x in r["runs"] if str(x["workers"]) == w)
         rows.append((f"stage 1 + stage 2 through Ray, {w} worker{'s' if w != '1' else ''} (1 torch thread each)",
