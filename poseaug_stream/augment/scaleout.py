@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import logging
 import time
-from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +35,7 @@ from poseaug_stream.augment.physics.executors import (
 )
 from poseaug_stream.augment.vae import MotionVAE
 from poseaug_stream.data.motion import MotionSequence, save_motion
-from poseaug_stream.utils import signals, worker_pool
+from poseaug_stream.utils import worker_pool
 
 log = logging.getLogger(__name__)
 
@@ -144,26 +143,13 @@ class _ShardActor:
 
 
 def _run_process(setup: ShardSetup, groups: list, workers: int, on_done) -> None:
-    pool = worker_pool.spawn_pool(workers, initializer=_init_process, initargs=(setup,))
-    pending: set = set()
-    try:
-        futures = {worker_pool.submit(pool, _process_shard, i, g): i for i, g in enumerate(groups)}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                exc = f.exception()
-                if isinstance(exc, KeyboardInterrupt):  # a worker was stopped (SIGTERM to it)
-                    raise exc
-                i = futures[f]
-                on_done(ShardResult(i, failed=[(str(c.path), str(exc)) for c, _ in groups[i]]) if exc else f.result())
-    except BaseException:
-        # Ctrl-C / SIGTERM: nothing more starts; running shards are stopped (each copy on disk is
-        # whole or absent, and a clip counts as done only when all its copies exist).
-        with signals.deferred():
-            worker_pool.stop_pool(pool, pending, STOP_GRACE_S)
-        raise
-    pool.shutdown(wait=True)
+    # Ctrl-C / SIGTERM: nothing more starts; running shards are stopped (each copy on disk is
+    # whole or absent, and a clip counts as done only when all its copies exist).
+    def on_result(i: int, result, exc) -> None:
+        on_done(ShardResult(i, failed=[(str(c.path), str(exc)) for c, _ in groups[i]]) if exc else result)
+
+    worker_pool.run_unordered(workers, _process_shard, list(enumerate(groups)), on_result, STOP_GRACE_S,
+                              initializer=_init_process, initargs=(setup,))
 
 
 def _run_ray(setup: ShardSetup, groups: list, workers: int, ray_address: str | None, on_done) -> None:

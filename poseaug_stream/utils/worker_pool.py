@@ -6,6 +6,8 @@ the terminal's Ctrl-C, stop their job on SIGTERM and exit when the parent is gon
 through :func:`submit` (the job runs inside :func:`~poseaug_stream.utils.signals.job`);
 :func:`stop_pool` is what the parent does on a stop: cancel what no worker has started, SIGTERM
 the workers, give the running jobs ``grace_s`` to return, then kill whatever is left.
+:func:`run_unordered` is the whole loop: jobs in, each result handed back as it finishes, and
+a stop (Ctrl-C, SIGTERM, a failing callback) turned into :func:`stop_pool`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import multiprocessing
 import os
 import signal
 import time
-from concurrent.futures import Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable
 
 from poseaug_stream.utils import signals
@@ -76,3 +78,29 @@ def stop_pool(pool: ProcessPoolExecutor, futures: Iterable[Future], grace_s: flo
             proc.kill()
             proc.join(5.0)
     return done, not_done
+
+
+def run_unordered(workers: int, fn: Callable, jobs: Iterable[tuple],
+                  on_result: Callable[[int, Any, BaseException | None], None], grace_s: float, initializer: Callable | None = None, initargs: tuple = ()) -> None:
+    """``fn(*job)`` for every job in a pool of ``workers`` spawned processes; ``on_result(i, result,
+    exc)`` in the parent as job ``i`` finishes (``exc`` None or the job's exception, ``result`` None
+    then). A worker stopped by SIGTERM, Ctrl-C or an exception of ``on_result`` stops the pool
+    (nothing more starts; running jobs get ``grace_s``) and is re-raised."""
+    pool = spawn_pool(workers, initializer, initargs)
+    pending: set = set()
+    try:
+        futures = {submit(pool, fn, *job): i for i, job in enumerate(jobs)}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                exc = f.exception()
+                if isinstance(exc, KeyboardInterrupt):  # a worker was stopped (SIGTERM to it)
+                    raise exc
+                on_result(futures[f], None if exc else f.result(), exc)
+    except BaseException:
+        # the outputs of a job are written whole or not at all, so stopping mid-job loses nothing
+        with signals.deferred():
+            stop_pool(pool, pending, grace_s)
+        raise
+    pool.shutdown(wait=True)

@@ -24,7 +24,6 @@ import logging
 import math
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -32,7 +31,7 @@ from typing import Callable, Sequence
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.data.motion import MotionSequence
 from poseaug_stream.errors import InputError, MissingExtraError
-from poseaug_stream.utils import signals, worker_pool
+from poseaug_stream.utils import worker_pool
 
 log = logging.getLogger(__name__)
 
@@ -126,29 +125,11 @@ def _run(fn: Callable, jobs: Sequence[tuple], executor: str, workers: int | None
                 on_error(i, exc)
         return
     if executor == "process":
-        n = min(workers or _default_workers(), len(jobs))
-        pool = worker_pool.spawn_pool(n)
-        pending: set = set()
-        try:
-            futures = {worker_pool.submit(pool, fn, *job): i for i, job in enumerate(jobs)}
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    exc = f.exception()
-                    if isinstance(exc, KeyboardInterrupt):  # a worker was stopped (SIGTERM to it)
-                        raise exc
-                    if exc is None:
-                        on_done(futures[f], f.result())
-                    else:
-                        on_error(futures[f], exc)
-        except BaseException:
-            # Ctrl-C / SIGTERM / a failing callback: nothing more starts, the running sequences
-            # (a second or so each; outputs are written whole or not at all) are stopped.
-            with signals.deferred():
-                worker_pool.stop_pool(pool, pending, STOP_GRACE_S)
-            raise
-        pool.shutdown(wait=True)
+        # Ctrl-C / SIGTERM / a failing callback: nothing more starts, the running sequences (a
+        # second or so each; outputs are written whole or not at all) are stopped.
+        worker_pool.run_unordered(min(workers or _default_workers(), len(jobs)), fn, jobs,
+                                  lambda i, result, exc: on_done(i, result) if exc is None else on_error(i, exc),
+                                  STOP_GRACE_S)
         return
     _run_ray(fn, jobs, workers, ray_address, on_done, on_error)
 
