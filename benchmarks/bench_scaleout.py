@@ -47,7 +47,7 @@ from poseaug_stream.augment.vae import load_vae  # noqa: E402
 from poseaug_stream.data.dataset import load_dataset  # noqa: E402
 from poseaug_stream.data.motion import load_motion  # noqa: E402
 from poseaug_stream.utils.atomic import atomic_write_json  # noqa: E402
-from poseaug_stream.utils.machine import cpu_model, load_average_1m, usable_cores  # noqa: E402
+from poseaug_stream.utils.machine import LoadRecord, cpu_model, judge_goal, load_average_1m, usable_cores  # noqa: E402
 
 SHIPPED_PRIOR = ROOT / "models" / "motion_prior_bandai_ds2.pt"
 GOAL_RATIO = 1.8
@@ -153,12 +153,13 @@ def main(argv: list[str] | None = None) -> int:
         "ratio": round(ratio, 3),
         "pair_ratios": [round(a["wall_s"] / b["wall_s"], 3) for a, b in zip(runs[::2], runs[1::2])],
         "max_abs_diff_1_vs_2_workers": diff,
-        "goal": {"ratio_at_least": GOAL_RATIO, "met": ratio >= GOAL_RATIO},
+        # the other work's load is the one before the first run (later ones include our own workers)
+        "goal": judge_goal({"ratio_at_least": GOAL_RATIO, "met": ratio >= GOAL_RATIO},
+                           LoadRecord(runs[0]["load_average_1m_before"], usable_cores(), None)),
         "load_average_1m_range": [min(loads), max(loads)] if loads else None,
-        "note": ("ratio = median 1-worker wall / median 2-worker wall, interleaved runs; the machine's 2 cores "
-                 "were shared with other work (load average above), which makes the ratio pessimistic: "
-                 "the second worker competes for a core the first did not need; Ray runs its workers at nice "
-                 f"{worker_niceness} (its default, RAY_worker_niceness), below every un-niced process on the machine"),
+        "note": ("ratio = median 1-worker wall / median 2-worker wall, interleaved runs; Ray runs its workers at "
+                 f"nice {worker_niceness} (its default, RAY_worker_niceness), so on a shared machine the second "
+                 "worker competes for a core below every un-niced process"),
         "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "usable_cores": usable_cores(),
                     "python": sys.version.split()[0], "torch": torch.__version__, "ray": ray.__version__,
                     "platform": platform.platform()},

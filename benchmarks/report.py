@@ -302,7 +302,7 @@ def _scaleout(r: dict) -> list[Row]:
     goal = r["goal"]
     rows.append(("2 workers / 1 worker", f"{r['ratio']:.2f}x",
                  f"pairs {', '.join(f'{x:.2f}' for x in r['pair_ratios'])}; goal >= {goal['ratio_at_least']:g}x "
-                 f"{'met' if goal['met'] else 'NOT met'}; {load_txt}: shared cores make the ratio pessimistic"))
+                 f"{'met' if goal['met'] else 'NOT met'}; {goal.get('note', load_txt)}"))
     d = r["max_abs_diff_1_vs_2_workers"]
     rows.append(("copies of 1 vs 2 workers", f"{d:.1e}", "max abs difference over every array of every file"
                  + (" (bitwise the same files)" if d == 0 else "")))
