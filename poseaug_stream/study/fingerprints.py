@@ -15,6 +15,8 @@ import json
 from dataclasses import asdict
 from typing import Any
 
+from poseaug_stream.augment.physics.config import FIELDS_ADDED_LATER
+
 
 def fingerprint(*parts: Any) -> str:
     """A short stable hash of JSON-able ``parts``."""
@@ -57,17 +59,12 @@ def prior_augment_fingerprint(prior_fp: str, data_fp: str, generation: Any) -> s
     return fingerprint("augment", prior_fp, data_fp, asdict(generation))
 
 
-# Every physics unit before PhysicsConfig had a qp_solver field was solved with ProxQP; hashing the
-# field only when it names another solver keeps those units (and the runs on their copies) done.
-_SOLVER_BEFORE_THE_FIELD = "proxqp"
-
-
 def physics_fingerprint(kinematic_fp: str, physics_settings: Any) -> str:
     """Unit ``physics/<tag>[/s<seed>]``: the kinematic copies and the ``[physics]`` settings
-    (``qp_solver`` left out when it is ProxQP, the solver of every study before the field existed)."""
-    settings = dict(physics_settings.to_dict())
-    if settings.get("qp_solver") == _SOLVER_BEFORE_THE_FIELD:
-        del settings["qp_solver"]
+    (a field added later is left out while it has the value every earlier unit was made with,
+    :data:`~poseaug_stream.augment.physics.config.FIELDS_ADDED_LATER`)."""
+    settings = {k: v for k, v in physics_settings.to_dict().items()
+                if k not in FIELDS_ADDED_LATER or v != FIELDS_ADDED_LATER[k]}
     return fingerprint("physics", kinematic_fp, settings)
 
 

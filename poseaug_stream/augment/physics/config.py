@@ -18,6 +18,12 @@ SUPPORT_CONSTRAINTS = ("power", "speed")
 QP_SOLVERS = ("daqp", "proxqp", "proxqp_warm", "quadprog", "piqp")
 
 
+# Fields added after results were first recorded, with the value that reproduces those results:
+# a record that lacks one was made with that value (fingerprints of finished work leave such a
+# field out while it has that value, so adding a field retrains nothing).
+FIELDS_ADDED_LATER: dict[str, Any] = {"qp_solver": "proxqp"}
+
+
 @dataclass(frozen=True)
 class PhysicsConfig:
     """Per-frame QP of stage 2.
