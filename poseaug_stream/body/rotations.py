@@ -1,6 +1,6 @@
 """Rotation conversions in numpy, over any batch shape.
 
-Backed by ``scipy.spatial.transform.Rotation``; this module only handles batch shapes and the
+Backed by ``scipy.spatial.transform.Rotation`` (quaternion to matrix in closed form); this module only handles batch shapes and the
 conventions of this package. Quaternions are **wxyz** (scalar first) everywhere here. 6D is the
 first two columns of the matrix concatenated, ``[R[:,0], R[:,1]]`` (Zhou et al. 2019), turned
 back into a rotation by Gram-Schmidt. Matrices act on column vectors: ``v_parent = R @ v_child``.
@@ -38,11 +38,40 @@ def matrix_to_axis_angle(m: np.ndarray) -> np.ndarray:
     return aa.reshape(batch + (3,)).astype(_out_dtype(np.asarray(m)))
 
 
+def _quat_outer_to_matrix_coefficients() -> tuple[np.ndarray, np.ndarray]:
+    """(16, 9) C and (9,) e such that ``R.ravel() = (2 q q^T / |q|^2).ravel() @ C + e`` for wxyz q."""
+    w, x, y, z = range(4)
+    terms = {(0, 0): [(+1, y, y), (+1, z, z)], (0, 1): [(1, x, y), (-1, w, z)], (0, 2): [(1, x, z), (1, w, y)],
+             (1, 0): [(1, x, y), (1, w, z)], (1, 1): [(+1, x, x), (+1, z, z)], (1, 2): [(1, y, z), (-1, w, x)],
+             (2, 0): [(1, x, z), (-1, w, y)], (2, 1): [(1, y, z), (1, w, x)], (2, 2): [(+1, x, x), (+1, y, y)]}
+    c, e = np.zeros((16, 9)), np.zeros(9)
+    for (i, j), parts in terms.items():
+        diagonal = i == j
+        e[i * 3 + j] = 1.0 if diagonal else 0.0
+        for sign, a, b in parts:
+            c[a * 4 + b, i * 3 + j] = -1.0 if diagonal else float(sign)
+    return c, e
+
+
+_QUAT_C, _QUAT_E = _quat_outer_to_matrix_coefficients()
+
+
 def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(..., 4) quaternions wxyz (normalised here) -> (..., 3, 3) rotation matrices."""
+    """(..., 4) quaternions wxyz (normalised here) -> (..., 3, 3) rotation matrices.
+
+    The closed form in float64 (one outer product and one constant matmul), not
+    ``Rotation.from_quat``: the live loop converts one (6, 4) sample per frame, where scipy's
+    argument handling cost ~0.1 ms of a 0.25 ms frame. The numbers are scipy's to rounding
+    (tests/body/test_rotations.py). A zero quaternion is a ValueError, as in scipy."""
     flat, batch = _flat(q, (4,))
-    m = Rotation.from_quat(flat.astype(np.float64), scalar_first=True).as_matrix()
-    return m.reshape(batch + (3, 3)).astype(_out_dtype(np.asarray(q)))
+    flat = flat.astype(np.float64)
+    norm2 = np.einsum("ni,ni->n", flat, flat)
+    if (norm2 == 0.0).any():
+        raise ValueError("Found zero norm quaternions in `quat`.")
+    outer = flat[:, :, None] * (flat * (2.0 / norm2)[:, None])[:, None, :]
+    m = outer.reshape(-1, 16) @ _QUAT_C
+    m += _QUAT_E
+    return m.reshape(batch + (3, 3)).astype(_out_dtype(np.asarray(q)), copy=False)
 
 
 def matrix_to_quat_wxyz(m: np.ndarray) -> np.ndarray:

@@ -35,7 +35,9 @@ def sensor_specific_force_to_global_free_acc(f: np.ndarray, ori: np.ndarray) -> 
     """(..., 3) sensor-frame specific force and (..., 3, 3) sensor-to-global rotations ->
     (..., 3) global free acceleration, ``R f + g``, m/s^2 (the inverse of the function above)."""
     f, ori = _check(f, ori, "f")
-    return np.einsum("...ij,...j->...i", ori, f) + GRAVITY_VECTOR_M_S2
+    acc = (ori @ f[..., None])[..., 0]  # a matmul, not einsum: cheaper on the live loop's (6, 3)
+    acc += GRAVITY_VECTOR_M_S2
+    return acc
 
 
 def orientation_to_gyro(ori: np.ndarray, fps: float) -> np.ndarray:

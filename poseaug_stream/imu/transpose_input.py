@@ -40,12 +40,20 @@ def transpose_input(ori: np.ndarray, acc_global_m_s2: np.ndarray, acc_scale: flo
     (m/s^2), root sensor last -> (..., 72) TransPose input (see the module docstring)."""
     ori, acc = np.asarray(ori), np.asarray(acc_global_m_s2)
     _check_shapes(ori.shape, acc.shape)
-    root = ori[..., -1, :, :]  # (..., 3, 3)
-    rel_acc = np.concatenate([acc[..., :-1, :] - acc[..., -1:, :], acc[..., -1:, :]], axis=-2)
-    acc_root = np.einsum("...ji,...sj->...si", root, rel_acc) / acc_scale  # R_root^T a
-    rel_ori = np.concatenate([np.swapaxes(root, -1, -2)[..., None, :, :] @ ori[..., :-1, :, :], ori[..., -1:, :, :]], axis=-3)
     batch = ori.shape[:-3]
-    return np.concatenate([acc_root.reshape(batch + (18,)), rel_ori.reshape(batch + (54,))], axis=-1)
+    # Written into one preallocated output with matmuls (no concatenate / einsum): the live loop
+    # calls this once per frame, where each extra numpy call is a few microseconds.
+    out = np.empty(batch + (INPUT_SIZE,), dtype=np.result_type(ori, acc, np.float32))
+    root = ori[..., -1, :, :]  # (..., 3, 3)
+    root_t = np.swapaxes(root, -1, -2)
+    rel_acc = acc.copy()
+    rel_acc[..., :-1, :] -= acc[..., -1:, :]
+    # R_root^T a for every sensor, as row vectors: a^T R_root
+    out[..., :18] = (rel_acc @ root).reshape(batch + (18,))
+    out[..., :18] /= acc_scale
+    out[..., 18:63] = (root_t[..., None, :, :] @ ori[..., :-1, :, :]).reshape(batch + (45,))
+    out[..., 63:] = root.reshape(batch + (9,))
+    return out
 
 
 def transpose_input_torch(ori: "torch.Tensor", acc_global_m_s2: "torch.Tensor", acc_scale: float = ACC_SCALE) -> "torch.Tensor":

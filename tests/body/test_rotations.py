@@ -55,6 +55,23 @@ def test_quat_90_deg_about_z():
     np.testing.assert_allclose(R.quat_wxyz_to_matrix(q) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
 
 
+def test_quat_to_matrix_closed_form_matches_scipy_on_unnormalised_batches(rng):
+    from scipy.spatial.transform import Rotation
+
+    q = rng.normal(size=(5, 6, 4)) * rng.uniform(0.2, 3.0, size=(5, 6, 1))  # any norm: normalised inside
+    want = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix().reshape(5, 6, 3, 3)
+    got = R.quat_wxyz_to_matrix(q)
+    assert got.shape == (5, 6, 3, 3) and got.dtype == np.float64
+    np.testing.assert_allclose(got, want, atol=1e-14)
+    got32 = R.quat_wxyz_to_matrix(q.astype(np.float32))
+    assert got32.dtype == np.float32
+    np.testing.assert_allclose(got32, want, atol=2e-6)
+    with pytest.raises(ValueError, match="zero norm"):
+        R.quat_wxyz_to_matrix(np.array([[1.0, 0, 0, 0], [0.0, 0, 0, 0]]))
+    with pytest.raises(ValueError, match="trailing shape"):
+        R.quat_wxyz_to_matrix(np.ones((2, 3)))
+
+
 def test_rot6d_round_trip_and_gram_schmidt(aa, rng):
     m = R.axis_angle_to_matrix(aa)
     r6 = R.matrix_to_rot6d(m)
