@@ -276,11 +276,14 @@ class FrameTerms:
     jdot_v: np.ndarray
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (K, 3) arrays (np.cross is slow on small arrays)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=-1)
+# Cyclic shifts of (x, y, z): a x b = a[_R1] * b[_R2] - a[_R2] * b[_R1] along the last axis.
+_R1 = np.array([1, 2, 0])
+_R2 = np.array([2, 0, 1])
+# [p]x as a 3 x 3 matrix, flattened: entries (0,1), (0,2), (1,0), (1,2), (2,0), (2,1) are
+# -p_z, p_y, p_z, -p_x, -p_y, p_x.
+_SKEW_AT = np.array([1, 2, 3, 5, 6, 7])
+_SKEW_FROM = np.array([2, 1, 2, 0, 1, 0])
+_SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
 
 
 def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.ndarray) -> FrameTerms:
@@ -289,25 +292,40 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     One ``computeAllTerms`` (M, h and the world-frame joint Jacobians ``data.J``) plus one
     ``computeJointJacobiansTimeVariation`` (``data.dJ``); the per-joint quantities are read off
     those two 6 x nv matrices: the three angular columns of joint j are ``R_j`` (angular rows)
-    and ``[p_j]x R_j`` (linear rows), which gives ``[p_j]x``; a point Jacobian is
+    and ``[p_j]x R_j`` (linear rows), which gives ``p_j``; a point Jacobian is
     ``S_j * (J_lin - [p_j]x J_ang)`` with ``S_j`` the columns supporting joint j, and its time
     derivative times v is ``S_j (dJ_lin - [p_j]x dJ_ang) v - p_dot_j x (S_j J_ang v)``.
     (Checked against ``getFrameJacobian`` / ``getFrameClassicalAcceleration`` in
-    LOCAL_WORLD_ALIGNED in the tests.)
+    LOCAL_WORLD_ALIGNED in the tests.) Few, whole-array numpy calls: this runs once per frame.
     """
     model = body.model
     pin.computeAllTerms(model, data, q, v)
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
     J = data.J
-    dJ = data.dJ
+    nv = J.shape[1]
     cols = body.angular_columns
     n = len(cols) // 3
-    W = J[3:].take(cols, axis=1).reshape(3, n, 3).transpose(1, 0, 2)       # (24, 3, 3) = R_j
-    K = J[:3].take(cols, axis=1).reshape(3, n, 3).transpose(1, 0, 2) @ W.transpose(0, 2, 1)
-    p = K[:, (2, 0, 1), (1, 2, 0)]                                          # [p_j]x -> p_j
-    jac = (J[:3] - (K.reshape(3 * n, 3) @ J[3:]).reshape(n, 3, -1)) * body.support_mask[:, None, :]
-    vel = jac @ v
-    Sf = body.support_float
-    ang = Sf @ (J[3:] * v).T
-    jdot_v = Sf @ (dJ[:3] * v).T - np.einsum("kij,kj->ki", K, Sf @ (dJ[3:] * v).T) - _cross(vel, ang)
-    return FrameTerms(data.M.copy(), data.nle.copy(), p, W, jac, vel, jdot_v)
+    JA = J.take(cols, axis=1).reshape(6, n, 3)       # [axis, joint, column of the joint]
+    R = JA[3:]                                       # R[l, j, k] = (R_j)_lk
+    # [p_j]x = (J_lin cols) R_j': p_x = ([p]x)_21, p_y = ([p]x)_02, p_z = ([p]x)_10.
+    p = (JA[:3].take(_R2, axis=0) * R.take(_R1, axis=0)).sum(axis=-1).T      # (n, 3)
+    skew = np.zeros((n, 9))
+    skew[:, _SKEW_AT] = p[:, _SKEW_FROM] * _SKEW_SIGN
+    jac = (skew.reshape(3 * n, 3) @ J[3:]).reshape(n, 3, nv)
+    np.subtract(J[:3], jac, out=jac)
+    jac *= body.support_mask[:, None, :]
+    vel = (jac.reshape(3 * n, nv) @ v).reshape(n, 3)
+    # Per joint, summed over its supporting columns: dJ v (linear, angular) and the angular
+    # velocity J_ang v, in one product.
+    X = np.empty((9, nv))
+    np.multiply(data.dJ, v, out=X[:6])
+    np.multiply(J[3:], v, out=X[6:])
+    Y = (body.support_float @ X.T).reshape(n, 3, 3)  # [joint, (dJ_lin v, dJ_ang v, omega), axis]
+    a = np.empty((n, 2, 3))
+    a[:, 0] = p
+    a[:, 1] = vel
+    b = Y[:, 1:]
+    crossed = a.take(_R1, axis=2) * b.take(_R2, axis=2)
+    crossed -= a.take(_R2, axis=2) * b.take(_R1, axis=2)
+    jdot_v = Y[:, 0] - crossed.sum(axis=1)
+    return FrameTerms(data.M.copy(), data.nle.copy(), p, R.transpose(1, 0, 2), jac, vel, jdot_v)

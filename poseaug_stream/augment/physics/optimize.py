@@ -20,6 +20,7 @@ the child joint's frame, N m), ``physics_fallback`` (T,) bool.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -112,6 +113,50 @@ def moving_average(x: np.ndarray, n: int) -> np.ndarray:
     return (c[idx + half + 1] - c[idx - half]) / (2 * half + 1).reshape((T,) + (1,) * (x.ndim - 1))
 
 
+_POLAR_ITERATIONS = 12
+_POLAR_TOL = 1e-14
+# Cofactor matrix of a 3 x 3 matrix, entries row-major: C = X[_CA] * X[_CB] - X[_CC] * X[_CD]
+# with X the nine entries (row-major) as rows of a (9, N) array.
+_CA = np.array([4, 5, 3, 2, 0, 1, 1, 2, 0])
+_CB = np.array([8, 6, 7, 7, 8, 6, 5, 3, 4])
+_CC = np.array([5, 3, 4, 1, 2, 0, 2, 0, 1])
+_CD = np.array([7, 8, 6, 8, 6, 7, 4, 5, 3])
+
+
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) -> (..., 3, 3) the nearest rotation (Frobenius), the same as
+    :func:`poseaug_stream.body.rotations.orthonormalize` to rounding, ~10x faster on a clip's
+    worth of averaged rotations.
+
+    Newton's iteration for the orthogonal polar factor, X <- (X + X^-T) / 2 (X^-T = cofactor
+    matrix / det), converges quadratically from any non-singular matrix; from a mean of nearby
+    rotations it takes 4-5 steps. The entries are kept as nine rows of a (9, N) array, so a
+    step is a few whole-array operations. A matrix with det <= 0 (whose polar factor is not a
+    rotation), nearly singular, or not converged after the steps goes through the SVD."""
+    m = np.asarray(m, dtype=np.float64)
+    flat = m.reshape(-1, 9)
+    x = flat.T.copy()                                        # (9, N)
+    scale3 = np.einsum("ij,ij->j", x, x) ** 1.5
+    good = None
+    with np.errstate(all="ignore"):
+        for _ in range(_POLAR_ITERATIONS):
+            cof = x[_CA] * x[_CB]
+            cof -= x[_CC] * x[_CD]
+            det = np.einsum("ij,ij->j", x[:3], cof[:3])
+            if good is None:
+                good = det > 1e-6 * scale3
+            cof /= det
+            cof -= x                                         # 2 x the step
+            x += 0.5 * cof
+            if float(np.abs(cof[:, good]).max(initial=0.0)) <= 2.0 * _POLAR_TOL:
+                break
+    bad = ~(good & (np.abs(cof).max(axis=0) <= 2.0 * _POLAR_TOL) & np.isfinite(x).all(axis=0))
+    out = np.ascontiguousarray(x.T).reshape(-1, 3, 3)
+    if bad.any():
+        out[bad] = orthonormalize(flat.reshape(-1, 3, 3)[bad])
+    return out.reshape(m.shape)
+
+
 def _fill_invalid(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Replace the frames of ``x`` where ``valid`` is False by the previous valid frame (the
     first valid one before it)."""
@@ -143,7 +188,7 @@ def prepare_reference(rotations: np.ndarray, trans_m: np.ndarray, fps: float, bo
     joint_vel = smoothed_velocity(positions, fps, n)
     smoothed = moving_average(positions, n)
     if config.theta_smoothing_frames > 0:
-        q_target = motion_to_configuration(orthonormalize(moving_average(rotations, config.theta_smoothing_frames)),
+        q_target = motion_to_configuration(nearest_rotation(moving_average(rotations, config.theta_smoothing_frames)),
                                            trans_m, body)
     else:
         q_target = q
@@ -202,10 +247,16 @@ def _timed_terms(frame_terms, profile: dict[str, float]):
     return timed
 
 
+def _finite(x: np.ndarray) -> bool:
+    """All entries finite, in one reduction: the sum of squares is finite iff they are (and
+    below ~1e154, which every guard here rejects anyway)."""
+    return math.isfinite(float(np.dot(x, x)))
+
+
 def _acceptable(sol, config: PhysicsConfig) -> bool:
-    return (sol.solved and np.isfinite(sol.q_ddot).all() and np.isfinite(sol.forces).all()
-            and np.isfinite(sol.tau).all() and float(np.abs(sol.q_ddot).max()) <= config.max_accel
-            and float(np.abs(sol.forces).max()) <= config.max_force_n)
+    # A NaN makes max() NaN and the comparison False: the bounds also reject non-finite values.
+    return (sol.solved and float(np.abs(sol.q_ddot).max()) <= config.max_accel
+            and float(np.abs(sol.forces).max()) <= config.max_force_n and _finite(sol.tau))
 
 
 def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation, profile=None):
@@ -226,22 +277,24 @@ def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, im
     tracked = np.asarray(config.tracked_indices)
     rot_cols = body.angular_columns
     position_mode = config.position_target == "position"
+    # The tracked joints' targets, gathered once: (T + 1, len(tracked), 3).
+    target_positions = (ref.smoothed_positions if position_mode else ref.joint_vel)[:, tracked]
 
     def solve_frame(t: int, q: np.ndarray, v: np.ndarray):
         """The QP of frame t at state (q, v), or None when the frame must fall back."""
-        if not (ref.valid[t] and np.isfinite(q).all() and np.isfinite(v).all()):
+        if not (ref.valid[t] and _finite(q) and _finite(v)):
             return None
         terms = frame_terms(body, data, q, v)
-        if not (np.isfinite(terms.M).all() and np.isfinite(terms.h).all()
+        if not (_finite(terms.M.ravel()) and _finite(terms.h)
                 and float(np.abs(terms.positions - ref.positions[t]).max()) <= config.max_deviation_m):
             return None
         # Rotation error per joint, in the joint's own frame: the angular part of log(q^-1 q_ref)
         # (pinocchio.difference), like the joint velocities.
         err = pin.difference(model, q, ref.q_target[t + 1])[rot_cols].reshape(24, 3)
         if position_mode:
-            dp = ref.smoothed_positions[t + 1, tracked] - terms.positions[tracked]
+            dp = target_positions[t + 1] - terms.positions[tracked]
         else:
-            dp = ref.joint_vel[t + 1, tracked] * dt
+            dp = target_positions[t + 1] * dt
         try:
             sol = qp.solve(terms, v, FrameTargets(err, dp))
         except (ValueError, np.linalg.LinAlgError) as exc:       # e.g. Cholesky of a broken state

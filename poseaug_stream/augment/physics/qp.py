@@ -31,7 +31,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from poseaug_stream.augment.physics.config import PhysicsConfig
 from poseaug_stream.augment.physics.model import BodyModel, FrameTerms
@@ -106,23 +106,43 @@ def friction_rows(mu: float) -> np.ndarray:
 
 
 class ForceQP:
-    """The reduced per-frame QP of one sequence (reuse it frame after frame: it warm starts)."""
+    """The reduced per-frame QP of one sequence (reuse it frame after frame: it warm starts).
+
+    Per frame: one symmetric product gives the bordered Gram matrix of the (q_ddot, lambda)
+    least squares and one Cholesky of it gives, in its blocks, everything the QP in lambda
+    needs: the factor of Qaa (to recover q_ddot), the factor of the Schur complement H (the
+    QP's Hessian) and H's linear term already divided by that factor (what DAQP's
+    least-distance form wants). See :meth:`gram` and :meth:`solve`."""
 
     def __init__(self, body: BodyModel, config: PhysicsConfig):
         self.body = body
         self.config = config
+        nv = body.nv
         self.tracked = np.asarray(config.tracked_indices)
         self.w_tau = torque_weights(body, config)
         self.w_sqrt = np.sqrt(self.w_tau)
-        self._n_tracked_rows = 3 * len(self.tracked)
-        self._B = np.zeros((self._n_tracked_rows + body.nv, body.nv))
-        self._c = np.zeros(self._n_tracked_rows + body.nv)
-        self.rot_select = np.zeros(body.nv)
+        self._n_tracked_rows = nt = 3 * len(self.tracked)
+        self.rot_select = np.zeros(nv)
         self.rot_select[body.angular_columns] = 1.0
+        # Columns of the bordered least squares: q_ddot (nv), lambda (69), the right-hand side.
+        self._n = n = nv + N_LAMBDA + 1
+        # Rows: the tracked joints' positions, then the torques (Fortran order: BLAS's syrk
+        # reads it without a transposed copy). Its tracked rows' lambda block stays zero.
+        self._G = np.zeros((nt + nv, n), order="F")
+        self._neg_w_sqrt = -self.w_sqrt[:, None]
+        self._w_sqrt_col = self.w_sqrt[:, None]
+        # Flat (Fortran) indices into the Gram matrix of what is added to it after the product:
+        # the eps_theta rows' diagonal (rotational columns), the lambda weights' diagonal, the
+        # eps_theta part of the last row (its linear term), the corner.
+        cols = body.angular_columns
+        self._theta_diag = cols * (n + 1)
+        self._lambda_diag = ((nv + np.arange(N_LAMBDA)) * (n + 1)).reshape(N_CONTACT, 3)
+        self._theta_rhs = cols * n + (n - 1)
+        self._corner = n * n - 1
         # Constraints: the friction pyramid as general rows. Stationary support: "power" rows
         # |p_dot_i . lambda_i| <= delta are general rows too; "speed" rows only involve
-        # lambda_iy, so they are upper bounds on it and go to ProxQP's box constraints (the
-        # same problem, ~15 % fewer iterations than as general rows).
+        # lambda_iy, so they are upper bounds on it and go to the solvers' box constraints (the
+        # same problem, ~15 % fewer ProxQP iterations than as general rows).
         n_fric = 4 * N_CONTACT
         self._box = config.support_constraint == "speed"
         n_rows = n_fric if self._box else n_fric + N_CONTACT
@@ -136,6 +156,7 @@ class ForceQP:
             self._support_cols = np.arange(N_LAMBDA)
         self._lb = np.full(N_LAMBDA, -_INF)
         self._ub = np.full(N_LAMBDA, _INF)
+        self._support_c = np.sqrt(1.0 + 2.0 * config.mu * config.mu)
         # One solver object for the whole sequence (workspace, factorisations, warm start: see
         # :mod:`.qp_solvers`; config.warm_start is the primal warm start of "proxqp" only).
         self.solver = make_solver(config.qp_solver, self.C, self.l, self.u, self._box, config.eps_abs,
@@ -143,10 +164,11 @@ class ForceQP:
                                   bounded=np.arange(1, N_LAMBDA, 3))     # only x_iy gets bounds
         # Solve for x = lambda / force_scale (body weight), so that x = O(1) whatever the mass.
         self.force_scale = body.total_mass_kg * GRAVITY_M_S2
+        self._R = np.zeros((N_LAMBDA, N_LAMBDA), order="F")
         self._fresh = True
         self.retries = 0          # frames solved again from a fresh solver state
-        # When a dict: this thread's CPU seconds per phase ("assembly": objective, Schur
-        # complement and constraint data; "solve": the QP solver; "recover": q_ddot and tau).
+        # When a dict: this thread's CPU seconds per phase ("assembly": the Gram matrix, its
+        # Cholesky and the constraint data; "solve": the QP solver; "recover": q_ddot and tau).
         self.profile: dict[str, float] | None = None
 
     def reset(self) -> None:
@@ -154,94 +176,92 @@ class ForceQP:
         self.solver.reset()
         self._fresh = True
 
-    def objective(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets):
-        """Blocks of the (q_ddot, lambda) objective after eliminating tau:
-        f = a'Qaa a + 2 a'Qal l + l'Qll l + 2 ra'a + 2 rl'l (+ const); returns
-        (Qaa, MWJ, Qll, ra, rl) with Qal = -MWJ.
+    def gram(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets) -> np.ndarray:
+        """The bordered Gram matrix of the frame's objective in z = (q_ddot, lambda) after
+        eliminating tau: ``[[Q, r], [r', c]]`` (lower triangle, Fortran order, (nv + 70)^2)
+        with f(z) = z'Qz + 2 r'z + c - 1, i.e. Q = [[Qaa, -MWJ], [-MWJ', Qll]], r = (ra, rl).
 
-        With W = diag(torque weights), N = W^1/2 M, K = W^1/2 J_c^T and B = [J_t; N]:
-        Qaa = B'B + S'S, MWJ = N'K, Qll = K'K + D, ra = N'W^1/2 h - S'b_theta - J_t'b_t,
-        rl = -K'W^1/2 h: two symmetric products and one general one.
-        """
+        With W = diag(torque weights): the tracked rows [J_t, 0, -b_t] (b_t = kp dp - kd p_dot
+        - J_dot v) and the torque rows W^1/2 [M, -J_c^T, h] give it in one symmetric product;
+        eps_theta (unit rows on the rotational columns, target b_theta) and eps_lambda (D =
+        diag(lambda_weight / d_i^2)) are diagonal and added after. The corner gets 1 more than
+        the constant so that its pivot stays >= 1 whatever the fit."""
         cfg = self.config
         nv = self.body.nv
         nt = self._n_tracked_rows
-        M, h = terms.M, terms.h
-        # eps_theta target, placed on the rotational velocity columns.
-        cols = self.body.angular_columns
-        b_theta = np.zeros(nv)
-        b_theta[cols] = cfg.kp_theta * targets.theta_error.ravel() - cfg.kd_theta * v[cols]
-        # eps_p: J_t a - b_t with b_t = kp dp - kd p_dot - J_dot v.
-        B = self._B
-        B[:nt] = terms.jacobians[self.tracked].reshape(nt, nv)
-        B[nt:] = M * self.w_sqrt[:, None]
-        c = self._c
-        c[:nt] = (cfg.kp_p * targets.dp - cfg.kd_p * terms.velocities[self.tracked]
-                  - terms.jdot_v[self.tracked]).ravel()
-        c[nt:] = -self.w_sqrt * h
-        # K = W^1/2 J_c^T; the tracked rows of [0; K] are zero, so N'K = M W J_c^T (M symmetric)
-        # is one 75 x 75 product, and B'B one symmetric product (numpy uses syrk for X.T @ X).
-        Jc_T = terms.jacobians[1:].reshape(N_LAMBDA, nv).T
-        K = Jc_T * self.w_sqrt[:, None]
-        Qaa = B.T @ B
-        Qaa[np.diag_indices(nv)] += self.rot_select
-        MWJ = M @ (Jc_T * self.w_tau[:, None])
-        ra = -(B.T @ c) - self.rot_select * b_theta
-        Qll = K.T @ K
-        Qll[np.diag_indices(N_LAMBDA)] += np.repeat(distance_weights(terms, cfg), 3)
-        rl = K.T @ c[nt:]
-        return Qaa, MWJ, Qll, ra, rl
+        G = self._G
+        tracked = self.tracked
+        G[:nt, :nv] = terms.jacobians[tracked].reshape(nt, nv)
+        G[:nt, -1] = (cfg.kd_p * terms.velocities[tracked] + terms.jdot_v[tracked] - cfg.kp_p * targets.dp).ravel()
+        np.multiply(terms.M, self._w_sqrt_col, out=G[nt:, :nv])
+        np.multiply(terms.jacobians[1:].reshape(N_LAMBDA, nv).T, self._neg_w_sqrt, out=G[nt:, nv:-1])
+        np.multiply(terms.h, self.w_sqrt, out=G[nt:, -1])
+        Q = blas.dsyrk(1.0, G, trans=1, lower=1)
+        b_theta = cfg.kp_theta * targets.theta_error.ravel() - cfg.kd_theta * v[self.body.angular_columns]
+        flat = Q.reshape(-1, order="F")          # a view: Q is Fortran-contiguous
+        flat[self._theta_diag] += 1.0
+        # distance_weights, as a column broadcast over each joint's three diagonal entries
+        d = terms.positions[1:] - terms.positions[0]
+        flat[self._lambda_diag] += cfg.lambda_weight / np.maximum(np.einsum("ij,ij->i", d, d),
+                                                                  cfg.min_root_distance_m ** 2)[:, None]
+        flat[self._theta_rhs] -= b_theta
+        flat[self._corner] += 1.0 + float(b_theta @ b_theta)
+        return Q
 
     def solve(self, terms: FrameTerms, v: np.ndarray, targets: FrameTargets) -> FrameSolution:
         prof = self.profile
         if prof is not None:
             t0 = time.thread_time()
-        Qaa, MWJ, Qll, ra, rl = self.objective(terms, v, targets)
-        # Qaa = L L^T; with Z = L^-1 [MWJ | ra]: H = Qll - Z1^T Z1, g = rl + Z1^T z2 and
-        # q_ddot = L^-T (Z1 lambda - z2). (An explicit triangular inverse and matmuls are ~2x
-        # faster than LAPACK's multi-right-hand-side triangular solves at this size.)
-        L, info = lapack.dpotrf(Qaa, lower=1, clean=1)
+        nv = self.body.nv
+        ll = slice(nv, nv + N_LAMBDA)
+        # Cholesky of the bordered Gram: [[L11, 0, 0], [L21, L22, 0], [l31, l32, .]] with
+        # L11 L11' = Qaa, L21 = -MWJ' L11^-T, L22 L22' = H0 = Qll - L21 L21' (the Schur
+        # complement) and l32 = L22^-1 (rl - L21 l31'): in lambda the QP is
+        # min lambda'H0 lambda + 2 (L22 l32)'lambda, and for a given lambda
+        # q_ddot = -L11^-T (L21' lambda + l31').
+        L, info = lapack.dpotrf(self.gram(terms, v, targets), lower=1, clean=0, overwrite_a=1)
         if info != 0:
-            raise np.linalg.LinAlgError(f"Qaa is not positive definite (dpotrf info {info})")
-        Li, info = lapack.dtrtri(L, lower=1)
-        if info != 0:
-            raise np.linalg.LinAlgError("singular Cholesky factor")
-        Z = Li @ np.concatenate([MWJ, ra[:, None]], axis=1)
-        Z1, z2 = Z[:, :N_LAMBDA], Z[:, N_LAMBDA]
+            raise np.linalg.LinAlgError(f"the frame's Gram matrix is not positive definite (dpotrf info {info})")
         sc = self.force_scale
-        H = Qll - Z1.T @ Z1
-        H = (0.5 * sc * sc) * (H + H.T)
-        g = sc * (rl + Z1.T @ z2)
-        rows = support_coefficients(terms.velocities[1:], self.config.support_constraint, self.config.mu)
+        # In x = lambda / sc: H = R R', g = R w with R = sc L22, w = l32.
+        R = self._R
+        np.multiply(L[ll, ll], sc, out=R)
+        w = L[-1, ll]
         C = self.C
         if self._box:
-            # c |p_dot_i| sc x_iy <= delta  <=>  x_iy <= delta / (c |p_dot_i| sc)
-            coef = rows[:, 1] * sc
-            self._ub[1::3] = np.where(coef > self.config.delta_w / _INF, self.config.delta_w / np.maximum(coef, 1e-300),
-                                      _INF)
+            # c |p_dot_i| sc x_iy <= delta  <=>  x_iy <= delta / (c |p_dot_i| sc)  (support_coefficients)
+            vel = terms.velocities[1:]
+            coef = np.sqrt(np.einsum("ij,ij->i", vel, vel))
+            coef *= self._support_c * sc
+            delta = self.config.delta_w
+            self._ub[1::3] = np.where(coef > delta / _INF, delta / np.maximum(coef, 1e-300), _INF)
         else:
+            rows = support_coefficients(terms.velocities[1:], self.config.support_constraint, self.config.mu)
             C[self._support_rows, self._support_cols] = sc * rows.ravel()
         box = (self._lb, self._ub) if self._box else (None, None)
         C_now = None if self._box else C              # "speed": the rows never change
         fresh = self._fresh
         if prof is not None:
             t1 = time.thread_time()
-        res = self.solver.solve(H, g, C_now, *box)
+        res = self.solver.solve_factored(R, w, C_now, *box)
         if not res.solved and not fresh:
             # The solver state carried over from earlier frames (ProxQP: preconditioner,
             # penalties) can make it stop with a spurious "primal infeasible" (lambda = 0 is
             # always feasible): start it afresh on this frame once.
             self.retries += 1
             self.solver.reset()
-            res = self.solver.solve(H, g, C_now, *box)
+            res = self.solver.solve_factored(R, w, C_now, *box)
         self._fresh = not res.solved
         if not res.solved:
             self.solver.reset()
         if prof is not None:
             t2 = time.thread_time()
         lam = res.x * sc
-        a = Li.T @ (Z1 @ lam - z2)
-        Jc = terms.jacobians[1:].reshape(-1, self.body.nv)
+        u = L[ll, :nv].T @ lam
+        u += L[-1, :nv]
+        a = blas.dtrsv(L[:nv, :nv], u, lower=1, trans=1)
+        a *= -1.0
+        Jc = terms.jacobians[1:].reshape(-1, nv)
         tau = terms.M @ a + terms.h - Jc.T @ lam
         if prof is not None:
             t3 = time.thread_time()

@@ -87,6 +87,12 @@ class QPSolver(ABC):
     def solve(self, H, g, C, lb, ub) -> QPResult:
         """Solve this frame's QP (the arrays are not kept: the caller may overwrite them)."""
 
+    def solve_factored(self, R, w, C, lb, ub) -> QPResult:
+        """The same QP given as H = R R' and g = R w, R (n, n) lower triangular (what the
+        force QP's Cholesky gives). Solvers that take H itself get it formed here."""
+        R = np.asarray(R)
+        return self.solve(R @ R.T, R @ w, C, lb, ub)
+
     def reset(self) -> None:
         pass
 
@@ -117,38 +123,53 @@ class DaqpSolver(QPSolver):
         A = np.concatenate([np.eye(self.n)[self._bounded], self.C])
         width = max(1, int((A != 0).sum(axis=1).max()))
         order = np.argsort(A == 0, axis=1, kind="stable")[:, :width]
-        self._cols = order
-        self._coef = np.take_along_axis(A, order, axis=1)
+        coef = np.take_along_axis(A, order, axis=1)
+        self._gather = [(order[:, k].copy(), coef[:, k, None].copy()) for k in range(width)]
         self._A = A
         from scipy.linalg import lapack
 
         self._lapack = lapack
         self._eye = np.eye(self.n)
         self._zero = np.zeros(self.n)
+        # Per-frame buffers: DAQP's rows and bounds (DAQP keeps pointers to the arrays it was
+        # last given, so these are overwritten only between solves), the gather's scratch.
+        self._M = np.empty((len(A), self.n))
+        self._tmp = np.empty((len(A), self.n))
+        self._bu = np.empty(len(A))
+        self._bl = np.empty(len(A))
 
     def solve(self, H, g, C, lb, ub) -> QPResult:
         L, info = self._lapack.dpotrf(H, lower=1, clean=1)
-        if info == 0:
-            Li, info = self._lapack.dtrtri(L, lower=1)
         if info != 0:
             return QPResult(np.full(self.n, np.nan), False, 0)
-        Lt = Li.T                             # row k: e_k' L^-T (Fortran Li: C-contiguous rows)
-        x0 = -(Lt @ (Li @ g))
+        return self.solve_factored(L, self._lapack.dtrtrs(L, g, lower=1)[0], C, lb, ub)
+
+    def solve_factored(self, R, w, C, lb, ub) -> QPResult:
+        # With H = R R' and g = R w: y = R'x + w, x = R^-T (y - w), x0 = -R^-T w.
+        Ri, info = self._lapack.dtrtri(R, lower=1)
+        if info != 0:
+            return QPResult(np.full(self.n, np.nan), False, 0)
+        Lt = Ri.T                             # row k: e_k' R^-T (Fortran Ri: C-contiguous rows)
+        M = self._M
         if C is not None:
             self.C = C
             self._A[len(self._bounded):] = C
-            M = self._A @ Lt
+            np.matmul(self._A, Lt, out=M)
         else:
-            cols, coef = self._cols, self._coef
-            M = coef[:, 0, None] * Lt[cols[:, 0]]
-            for k in range(1, cols.shape[1]):
-                M += coef[:, k, None] * Lt[cols[:, k]]
-        shift = self._A @ x0
+            tmp = self._tmp
+            for k, (cols, coef) in enumerate(self._gather):
+                out = M if k == 0 else tmp
+                np.take(Lt, cols, axis=0, out=out)
+                out *= coef
+                if k:
+                    M += tmp
+        shift = M @ w                         # = -A x0
         nb = len(self._bounded)
-        bu, bl = self._u_rows, self._l_rows
+        bu, bl = self._bu, self._bl
         if nb:
-            bu[:nb], bl[:nb] = ub[self._bounded], lb[self._bounded]
-        bu, bl = bu - shift, bl - shift      # +-inf and +-1e20 ("no bound") stay beyond any row value
+            self._u_rows[:nb], self._l_rows[:nb] = ub[self._bounded], lb[self._bounded]
+        np.add(self._u_rows, shift, out=bu)  # +-inf and +-1e20 ("no bound") stay beyond any row value
+        np.add(self._l_rows, shift, out=bl)
         if self._model is None:
             self._model = self._daqp.Model()
             s = self._model.settings
@@ -162,8 +183,8 @@ class DaqpSolver(QPSolver):
         else:
             self._model.update(A=M, bupper=bu, blower=bl)
         y, _, flag, info = self._model.solve()
-        x = Lt @ np.asarray(y, dtype=np.float64) + x0
-        return QPResult(x, bool(flag > 0), int(info["iterations"]))
+        y -= w
+        return QPResult(Lt @ y, bool(flag > 0), int(info["iterations"]))
 
     def reset(self) -> None:
         self._model = None
