@@ -192,8 +192,9 @@ class ForceQP:
         G = self._G
         tracked = self.tracked
         G[:nt, :nv] = terms.jacobians[tracked].reshape(nt, nv)
-        G[:nt, -1] = (cfg.kd_p * terms.velocities[tracked] + terms.jdot_v[tracked] - cfg.kp_p * targets.dp).ravel()
-        np.multiply(terms.M, self._w_sqrt_col, out=G[nt:, :nv])
+        G[:nt, -1] = ((cfg.kd_p * terms.velocities + terms.jdot_v)[tracked] - cfg.kp_p * targets.dp).ravel()
+        # M is symmetric: M' (a Fortran view of it) fills the Fortran block without a transposing copy.
+        np.multiply(terms.M.T, self._w_sqrt_col, out=G[nt:, :nv])
         np.multiply(terms.jacobians[1:].reshape(N_LAMBDA, nv).T, self._neg_w_sqrt, out=G[nt:, nv:-1])
         np.multiply(terms.h, self.w_sqrt, out=G[nt:, -1])
         Q = blas.dsyrk(1.0, G, trans=1, lower=1)

@@ -88,13 +88,28 @@ class QPSolver(ABC):
         """Solve this frame's QP (the arrays are not kept: the caller may overwrite them)."""
 
     def solve_factored(self, R, w, C, lb, ub) -> QPResult:
-        """The same QP given as H = R R' and g = R w, R (n, n) lower triangular (what the
-        force QP's Cholesky gives). Solvers that take H itself get it formed here."""
+        """The same QP given as H = R R' and g = R w, R (n, n) lower triangular with a zero
+        strict upper triangle (what the force QP's Cholesky gives). Solvers that take H itself
+        get it formed here."""
         R = np.asarray(R)
         return self.solve(R @ R.T, R @ w, C, lb, ub)
 
     def reset(self) -> None:
         pass
+
+
+def _kron_block(C: np.ndarray) -> np.ndarray | None:
+    """B when ``C == kron(I_k, B)`` for some k > 1 (the same rows for every block of variables,
+    like the friction pyramid of every contact), else None."""
+    m, n = C.shape
+    for c in range(1, n):
+        k = n // c
+        if n % c or k < 2 or m % k:
+            continue
+        B = C[:m // k, :c]
+        if np.array_equal(C, np.kron(np.eye(k), B)):
+            return B.copy()
+    return None
 
 
 class DaqpSolver(QPSolver):
@@ -126,9 +141,12 @@ class DaqpSolver(QPSolver):
         coef = np.take_along_axis(A, order, axis=1)
         self._gather = [(order[:, k].copy(), coef[:, k, None].copy()) for k in range(width)]
         self._A = A
-        from scipy.linalg import lapack
+        self._kron = _kron_block(self.C)
+        from scipy.linalg import blas, lapack
 
         self._lapack = lapack
+        self._blas = blas
+        self._Ri = np.zeros((self.n, self.n), order="F")     # its strict upper triangle stays zero
         self._eye = np.eye(self.n)
         self._zero = np.zeros(self.n)
         # Per-frame buffers: DAQP's rows and bounds (DAQP keeps pointers to the arrays it was
@@ -146,8 +164,8 @@ class DaqpSolver(QPSolver):
 
     def solve_factored(self, R, w, C, lb, ub) -> QPResult:
         # With H = R R' and g = R w: y = R'x + w, x = R^-T (y - w), x0 = -R^-T w.
-        Ri, info = self._lapack.dtrtri(R, lower=1)
-        if info != 0:
+        Ri = self._lower_inverse(R)
+        if Ri is None:
             return QPResult(np.full(self.n, np.nan), False, 0)
         Lt = Ri.T                             # row k: e_k' R^-T (Fortran Ri: C-contiguous rows)
         M = self._M
@@ -155,6 +173,14 @@ class DaqpSolver(QPSolver):
             self.C = C
             self._A[len(self._bounded):] = C
             np.matmul(self._A, Lt, out=M)
+        elif self._kron is not None:
+            # The rows are kron(I, B) (one block B per contact): A L^-T is B times each block
+            # of rows of L^-T, one batched product; the bounded variables' rows are rows of L^-T.
+            nb = len(self._bounded)
+            if nb:
+                np.take(Lt, self._bounded, axis=0, out=M[:nb])
+            B = self._kron
+            np.matmul(B, Lt.reshape(-1, B.shape[1], self.n), out=M[nb:].reshape(-1, B.shape[0], self.n))
         else:
             tmp = self._tmp
             for k, (cols, coef) in enumerate(self._gather):
@@ -185,6 +211,27 @@ class DaqpSolver(QPSolver):
         y, _, flag, info = self._model.solve()
         y -= w
         return QPResult(Lt @ y, bool(flag > 0), int(info["iterations"]))
+
+    def _lower_inverse(self, R):
+        """R^-1 of a lower triangular R (Fortran order), None when singular. In two halves,
+        [[A, 0], [C, D]]^-1 = [[A^-1, 0], [-D^-1 C A^-1, D^-1]]: LAPACK's dtrtri is unblocked
+        (matrix-vector steps) below its block size, so two half-size inversions and two matrix
+        products take ~0.6x the time of one dtrtri at this size."""
+        n = R.shape[0]
+        k = n // 2
+        lapack = self._lapack
+        if k < 8:
+            Ri, info = lapack.dtrtri(R, lower=1)
+            return Ri if info == 0 else None
+        Ai, info_a = lapack.dtrtri(R[:k, :k], lower=1)
+        Di, info_d = lapack.dtrtri(R[k:, k:], lower=1)
+        if info_a != 0 or info_d != 0:
+            return None
+        out = self._Ri
+        out[:k, :k] = Ai
+        out[k:, k:] = Di
+        out[k:, :k] = self._blas.dgemm(-1.0, Di, self._blas.dgemm(1.0, R[k:, :k], Ai))
+        return out
 
     def reset(self) -> None:
         self._model = None

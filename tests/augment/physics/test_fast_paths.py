@@ -108,3 +108,33 @@ def test_daqp_given_the_factor_solves_the_qp_given_h_and_g(body, generate):
     x_free = -np.linalg.solve(R @ R.T, R @ w)
     assert np.abs(ra.x - x_free).max() > 1e-3
     assert (qp.C @ ra.x <= 1e-8).all() and (ra.x[1::3] <= ub[1::3] + 1e-8).all()
+
+
+def test_kron_rows_are_recognised_and_gathered():
+    """The friction pyramid is kron(I_23, B): DAQP forms its rows with one batched product; rows
+    of another pattern are not taken for it."""
+    from poseaug_stream.augment.physics.qp import friction_rows
+    from poseaug_stream.augment.physics.qp_solvers import _kron_block
+
+    C = friction_rows(0.6)
+    B = _kron_block(C)
+    np.testing.assert_array_equal(B, C[:4, :3])
+    assert _kron_block(np.vstack([C, np.eye(N_LAMBDA)[:1]])) is None
+    other = C.copy()
+    other[5, 4] = 0.3
+    assert _kron_block(other) is None
+
+
+def test_blocked_triangular_inverse_matches_lapack():
+    from scipy.linalg import lapack
+
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(N_LAMBDA, N_LAMBDA))
+    R = np.asfortranarray(np.linalg.cholesky(X @ X.T + N_LAMBDA * np.eye(N_LAMBDA)))
+    solver = make_solver("daqp", np.zeros((1, N_LAMBDA)), np.zeros(1), np.zeros(1), False, 1e-9, 100)
+    Ri = solver._lower_inverse(R)
+    np.testing.assert_allclose(Ri, lapack.dtrtri(R, lower=1)[0], atol=1e-14)
+    np.testing.assert_allclose(Ri @ R, np.eye(N_LAMBDA), atol=1e-12)
+    singular = R.copy()
+    singular[40, 40] = 0.0
+    assert solver._lower_inverse(singular) is None
