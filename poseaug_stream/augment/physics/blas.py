@@ -62,6 +62,19 @@ def _loaded_openblas() -> tuple[str, ...]:
     return tuple(sorted(paths))
 
 
+_SCANNED: tuple[str, ...] = ()
+
+
+def _openblas_paths() -> tuple[str, ...]:
+    """:func:`_loaded_openblas`, scanned once per process (numpy's and scipy's libraries, the
+    ones stage 2 calls, are loaded by then; reading /proc/self/maps costs ~3 ms, a few
+    microseconds per frame of a short sequence)."""
+    global _SCANNED
+    if not _SCANNED:
+        _SCANNED = _loaded_openblas()
+    return _SCANNED
+
+
 @contextlib.contextmanager
 def single_threaded_blas() -> Iterator[None]:
     """Limit BLAS to one thread inside the block (restored on exit)."""
@@ -76,7 +89,7 @@ def single_threaded_blas() -> Iterator[None]:
     import numpy  # noqa: F401 - make sure numpy's and scipy's BLAS are loaded before looking
     import scipy.linalg  # noqa: F401
 
-    controls = _openblas_controls(_loaded_openblas())
+    controls = _openblas_controls(_openblas_paths())
     old = [get() for get, _ in controls]
     for _, set_ in controls:
         set_(1)

@@ -19,11 +19,13 @@ the child joint's frame, N m), ``physics_fallback`` (T,) bool.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import logging
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 import pinocchio as pin
@@ -247,6 +249,20 @@ def _timed_terms(frame_terms, profile: dict[str, float]):
     return timed
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """The cyclic garbage collector off inside the block (restored after). The sequence loop
+    makes no reference cycles, only many short-lived small arrays freed by reference counting:
+    the collector would only walk them (~3 % of the loop's time)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def _finite(x: np.ndarray) -> bool:
     """All entries finite, in one reduction: the sum of squares is finite iff they are (and
     below ~1e154, which every guard here rejects anyway)."""
@@ -308,7 +324,7 @@ def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, im
     fallback = np.zeros(T, dtype=bool)
     iters = np.zeros(T, dtype=np.int64)
     q, v = ref.q[0].copy(), ref.v[0].copy()
-    with np.errstate(all="ignore"):          # a broken frame is detected and falls back, silently
+    with np.errstate(all="ignore"), _gc_paused():    # a broken frame is detected and falls back, silently
         for t in range(T):
             sol = solve_frame(t, q, v)
             if sol is not None:
@@ -356,9 +372,12 @@ def optimize_motion(motion: MotionSequence, config: PhysicsConfig | None = None,
     t0 = time.perf_counter()          # the whole stage: model, reference, loop, conversion back
     if body is None:
         body = build_body_model(motion.skeleton(), mass_kg=config.body_mass_kg)
-    arr = optimize_arrays(motion.rotations, motion.trans_m, motion.fps, body, config, progress,
-                          motion.name or "motion", implementation, profile)
-    rot, trans = configuration_to_motion(arr.q, body)
+    # The conversion back too: one multi-threaded BLAS call here leaves OpenBLAS's threads
+    # spinning through the next sequence's start (measured: ~10 % of a core).
+    with single_threaded_blas():
+        arr = optimize_arrays(motion.rotations, motion.trans_m, motion.fps, body, config, progress,
+                              motion.name or "motion", implementation, profile)
+        rot, trans = configuration_to_motion(arr.q, body)
     seconds = time.perf_counter() - t0
     extras = dict(motion.extras)
     extras["reaction_forces_n"] = arr.forces

@@ -113,15 +113,17 @@ def _kron_block(C: np.ndarray) -> np.ndarray | None:
 
 
 class DaqpSolver(QPSolver):
-    """DAQP through a persistent ``daqp.Model``, given the problem in least-distance form.
+    """DAQP through a persistent ``daqp.Model``, given the problem with an identity Hessian.
 
-    With H = L L' and y = L'x + L^-1 g the QP is min 1/2 |y|^2 s.t. l - A x0 <= (A L^-T) y <=
-    u - A x0 (x0 = -H^-1 g, A = the general rows and the bounded variables' unit rows). The
-    Hessian DAQP sees is then always the identity: ``update`` only replaces the rows and their
-    bounds (updating H makes DAQP re-factorise and re-form every row itself, ~4x the cost of
-    the whole solve), and without ``sense`` it keeps the working set of the previous solve, i.e.
-    warm starts from the previous frame's active set. When the rows are fixed (``C`` None), A L^-T
-    is gathered from the few non-zeros of each row instead of a dense product."""
+    With H = L L', g = L w and z = L'x the QP is min 1/2 |z|^2 + w'z s.t. l <= (A L^-T) z <= u
+    (A = the general rows and the bounded variables' unit rows), x = L^-T z. The Hessian DAQP
+    sees is then always the identity: ``update`` only replaces the rows, the linear term and
+    the bounds (updating H makes DAQP re-factorise and re-form every row itself, ~4x the cost
+    of the whole solve), and without ``sense`` it keeps the working set of the previous solve,
+    i.e. warm starts from the previous frame's active set. When the rows are fixed (``C``
+    None), A L^-T is gathered from the few non-zeros of each row (one batched product when
+    they are the same block per contact) instead of a dense product. ``solve_factored`` takes
+    L and w as they come out of the force QP's Cholesky."""
 
     name = "daqp"
 
@@ -149,12 +151,12 @@ class DaqpSolver(QPSolver):
         self._Ri = np.zeros((self.n, self.n), order="F")     # its strict upper triangle stays zero
         self._eye = np.eye(self.n)
         self._zero = np.zeros(self.n)
-        # Per-frame buffers: DAQP's rows and bounds (DAQP keeps pointers to the arrays it was
-        # last given, so these are overwritten only between solves), the gather's scratch.
+        # Per-frame buffers: DAQP's rows, linear term and bounds (DAQP keeps pointers to the
+        # arrays it was last given, so these are overwritten only between solves), the gather's
+        # scratch.
         self._M = np.empty((len(A), self.n))
         self._tmp = np.empty((len(A), self.n))
-        self._bu = np.empty(len(A))
-        self._bl = np.empty(len(A))
+        self._f = np.empty(self.n)
 
     def solve(self, H, g, C, lb, ub) -> QPResult:
         L, info = self._lapack.dpotrf(H, lower=1, clean=1)
@@ -189,28 +191,28 @@ class DaqpSolver(QPSolver):
                 out *= coef
                 if k:
                     M += tmp
-        shift = M @ w                         # = -A x0
+        # In z = R'x the QP is min 1/2 |z|^2 + w'z s.t. l <= M z <= u: DAQP's Hessian is the
+        # identity, its linear term w, and only the bounded variables' bounds change.
         nb = len(self._bounded)
-        bu, bl = self._bu, self._bl
+        bu, bl = self._u_rows, self._l_rows
         if nb:
-            self._u_rows[:nb], self._l_rows[:nb] = ub[self._bounded], lb[self._bounded]
-        np.add(self._u_rows, shift, out=bu)  # +-inf and +-1e20 ("no bound") stay beyond any row value
-        np.add(self._l_rows, shift, out=bl)
+            bu[:nb], bl[:nb] = ub[self._bounded], lb[self._bounded]
+        f = self._f
+        np.copyto(f, w)
         if self._model is None:
             self._model = self._daqp.Model()
             s = self._model.settings
             s["primal_tol"] = self.eps_abs
             s["iter_limit"] = self.max_iter
             self._model.settings = s
-            flag, _ = self._model.setup(self._eye, self._zero, M, bu, bl)
+            flag, _ = self._model.setup(self._eye, f, M, bu, bl)
             if flag < 0:
                 self._model = None
                 return QPResult(np.full(self.n, np.nan), False, 0)
         else:
-            self._model.update(A=M, bupper=bu, blower=bl)
-        y, _, flag, info = self._model.solve()
-        y -= w
-        return QPResult(Lt @ y, bool(flag > 0), int(info["iterations"]))
+            self._model.update(f=f, A=M, bupper=bu, blower=bl)
+        z, _, flag, info = self._model.solve()
+        return QPResult(Lt @ z, bool(flag > 0), int(info["iterations"]))
 
     def _lower_inverse(self, R):
         """R^-1 of a lower triangular R (Fortran order), None when singular. In two halves,
