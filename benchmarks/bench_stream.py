@@ -48,7 +48,11 @@ GOAL_P99_MS = 5.0
 LATENCY_GOAL_MS = {"p50": 1.0, "p99": 3.0}
 #: the variants of ``--latency``: name -> PipelineConfig overrides
 LATENCY_VARIANTS = {"sinks_inline": {"sink_thread": False}, "sinks_thread": {"sink_thread": True},
-                    "sinks_thread_realtime": {"sink_thread": True, "realtime": True}}
+                    "sinks_thread_realtime": {"sink_thread": True, "realtime": True},
+                    "sinks_thread_int8": {"sink_thread": True}}
+#: variants run with another model than ``--model``: name -> the shipped file (models/), skipped
+#: with a note when it is not there
+VARIANT_MODELS = {"sinks_thread_int8": "transpose_online_captured_int8.onnx"}
 
 
 def machine_info() -> dict:
@@ -186,10 +190,20 @@ def latency_main(args) -> int:
         tmp = Path(tmp)
         estimator, model_info = estimator_for(args.model, tmp)
         results["model"] = model_info
+        estimators = {v: estimator for v in variants}
+        for v in [v for v in variants if v in VARIANT_MODELS]:
+            path = REPO / "models" / VARIANT_MODELS[v]
+            if not path.is_file():
+                print(f"skipping {v}: {path} is missing", flush=True)
+                variants.remove(v)
+                results["variants"].pop(v)
+                continue
+            estimators[v] = estimator_for(str(path), tmp)[0]
+            results["variants"][v] = {**LATENCY_VARIANTS[v], "model": f"models/{path.name}"}
         for rep in range(args.reps):
             for v in variants:
                 print(f"[{v} {rep + 1}/{args.reps}] load {load_avg()}", flush=True)
-                r = _latency_run(session, tmp / f"{v}{rep}", estimator, v)
+                r = _latency_run(session, tmp / f"{v}{rep}", estimators[v], v)
                 r["rep"] = rep
                 t = r["latency_ms"]["total"]
                 print(f"  total p50 {t['p50_ms']} p99 {t['p99_ms']} max {t['max_ms']} ms; "

@@ -12,7 +12,7 @@ The test sets are rebuilt from their recipes (never read from a folder someone m
 * ``bandai_ds2`` (with ``--ds2``): the corpus config ``examples/corpus_bandai_ds2.toml``, its test
   split (non-reserved clips only: the reserved takes 001-005 are excluded by the config's rule).
 
-Each shipped ``models/*.onnx`` is scored frame by frame from a zero state (``transpose eval
+Each shipped ``models/*.onnx`` (not the ``*.chunk.onnx`` companions) is scored frame by frame from a zero state (``transpose eval
 --model``), with IMU noise ``none`` and ``realistic`` (seed 0). Results go to
 ``benchmarks/results/model_cards.json``; ``--update-cards`` replaces the table between the
 ``<!-- metrics:begin -->`` and ``<!-- metrics:end -->`` markers of each ``models/<name>.md``.
@@ -31,7 +31,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(REPO))
 
-from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text  # noqa: E402
+from poseaug_stream.utils.atomic import atomic_write_json, atomic_write_text, read_json_object  # noqa: E402
 from poseaug_stream.utils.machine import cpu_model  # noqa: E402
 from poseaug_stream.utils.markdown import GENERATED_BEGIN as BEGIN, GENERATED_END as END, replace_generated  # noqa: E402
 NOISES = ("none", "realistic")
@@ -110,12 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--update-cards", action="store_true", help="rewrite the metrics table of each model card")
     parser.add_argument("-o", "--output", type=Path, default=HERE / "results" / "model_cards.json")
     args = parser.parse_args(argv)
-    models = args.models or sorted((REPO / "models").glob("*.onnx"))
+    # chunk companions (*.chunk.onnx) are their model's weights in another graph: not scored apart
+    models = args.models or sorted(p for p in (REPO / "models").glob("*.onnx") if not p.name.endswith(".chunk.onnx"))
     with tempfile.TemporaryDirectory(prefix="poseaug_cards_") as tmp:
         work = args.work or Path(tmp)
         sets = build_test_sets(work, args.shared_mocap, args.ds2)
         results = {"command": "python benchmarks/model_cards.py" + (" --ds2 DS2_DATA" if args.ds2 else ""),
                    "machine": cpu_model(), "models": {}}
+        if args.models and args.output.is_file():  # re-scoring some models keeps the others' rows
+            results["models"] = dict(read_json_object(args.output).get("models", {}))
         for model in models:
             rows = score(model, sets)
             results["models"][model.name] = rows

@@ -12,6 +12,10 @@ from tests.conftest import REPO_ROOT
 RESULTS = REPO_ROOT / "benchmarks" / "results" / "model_cards.json"
 
 
+def _per_frame_models():
+    return sorted(p for p in (REPO_ROOT / "models").glob("*.onnx") if not p.name.endswith(".chunk.onnx"))
+
+
 def _script():
     spec = importlib.util.spec_from_file_location("model_cards", REPO_ROOT / "benchmarks" / "model_cards.py")
     module = importlib.util.module_from_spec(spec)
@@ -22,7 +26,7 @@ def _script():
 def test_every_shipped_model_has_a_card_whose_table_is_the_measured_one():
     cards = _script()
     measured = json.loads(RESULTS.read_text())["models"]
-    models = sorted(p.name for p in (REPO_ROOT / "models").glob("*.onnx"))
+    models = sorted(p.name for p in _per_frame_models())
     assert models and sorted(measured) == models  # no shipped model without measured rows
     for name, rows in measured.items():
         card = (REPO_ROOT / "models" / name).with_suffix(".md").read_text(encoding="utf-8")
@@ -64,3 +68,34 @@ def test_the_prior_card_table_is_the_measured_one_and_the_file_records_its_scale
     vae = load_vae(REPO_ROOT / "models" / "motion_prior_bandai_ds2.pt")
     assert vae.recommended_latent_scale(1.5) == result["chosen_latent_scale_on_val"]
     assert "CC BY-NC 4.0" in vae.info["licence"] and "CC BY-NC 4.0" in card
+
+
+def test_every_quantized_model_is_made_from_the_shipped_file_it_names():
+    import hashlib
+
+    from poseaug_stream.mocap.onnx_quantize import QUANTIZED_FROM_KEY, QUANTIZED_KEY
+    from poseaug_stream.stream.onnx_runtime import load_model
+
+    quantized = [m for m in map(load_model, _per_frame_models()) if QUANTIZED_KEY in m.metadata]
+    assert quantized  # models/transpose_online_captured_int8.onnx
+    for model in quantized:
+        name, digest = model.metadata[QUANTIZED_FROM_KEY].split(" sha256:")
+        source = REPO_ROOT / "models" / name
+        # a retrained source makes its quantized copy stale: re-run the card's "Made by" command
+        assert hashlib.sha256(source.read_bytes()).hexdigest() == digest, f"{model.path.name} is not from {name}"
+        card = model.path.with_suffix(".md").read_text(encoding="utf-8")
+        assert f"poseaug transpose quantize models/{name} -o models/{model.path.name}" in card
+
+
+def test_every_chunk_companion_computes_its_models_poses():
+    from poseaug_stream.stream.onnx_chunk import chunk_path, companion_problem, load_chunk_model
+    from poseaug_stream.stream.onnx_runtime import load_model
+
+    chunks = sorted((REPO_ROOT / "models").glob("*.chunk.onnx"))
+    assert chunks  # models/transpose_online_captured.chunk.onnx: the default model's, for --speed 0 replays
+    for chunk in chunks:
+        model = chunk.with_name(chunk.name.replace(".chunk.onnx", ".onnx"))
+        assert chunk_path(model) == chunk and model.is_file()
+        assert companion_problem(load_chunk_model(chunk), load_model(model), frames=60) is None
+        card = model.with_suffix(".md").read_text(encoding="utf-8")
+        assert "--chunk" in card and chunk.name in card  # the card says how the companion is made

@@ -19,6 +19,11 @@ from poseaug_stream.utils.input_files import check_input_file
 log = logging.getLogger(__name__)
 
 
+#: frames per model call of a replay at --speed 0 (the chunk model's per-frame cost levels off
+#: by ~256 frames: 0.35 ms at 256 against 0.40 at 64 and 1.5 at 1, one thread, this machine)
+OFFLINE_MODEL_BATCH = 256
+
+
 def register(groups) -> None:
     p = groups.command("stream", "live capture: serial/HID/replay -> calibration -> ONNX TransPose -> sinks")
     src = p.add_mutually_exclusive_group(required=True)
@@ -119,9 +124,11 @@ def _replay_source(path: Path, speed: float):
     from poseaug_stream.stream.sources import ReplaySource
 
     check_input_file(path)
+    # at full speed one read hands the pipeline a model chunk's worth of frames (OFFLINE_MODEL_BATCH)
+    kw = {"batch": OFFLINE_MODEL_BATCH} if speed == 0 else {}
     if path.suffix in (".raw", ".bin"):
-        return ReplaySource.from_file(path, speed=speed)
-    return ReplaySource.from_imu(load_replay(path), speed=speed)
+        return ReplaySource.from_file(path, speed=speed, **kw)
+    return ReplaySource.from_imu(load_replay(path), speed=speed, **kw)
 
 
 def build_sinks(args: argparse.Namespace, extra_status=None) -> list:
@@ -219,7 +226,9 @@ def _stream(args: argparse.Namespace) -> int:
         save_calibration(args.calibrate, cal)
         print(f"calibration saved to {args.calibrate}", file=sys.stderr)
 
-    config = PipelineConfig(gap_policy=args.gap, realtime=args.realtime)
+    offline = args.replay is not None and args.speed == 0  # nobody waits for a frame: chunk the model
+    config = PipelineConfig(gap_policy=args.gap, realtime=args.realtime,
+                            model_batch=OFFLINE_MODEL_BATCH if offline else 1)
     pipeline = Pipeline(source, estimator, calibration=calibration, flow=flow, sinks=sinks, config=config,
                         on_calibrated=calibrated if flow else None)
     if sys.stdin is not None and sys.stdin.isatty():

@@ -1,4 +1,4 @@
-"""``poseaug transpose train|eval|export-onnx``, ``poseaug bench onnx`` and ``poseaug dataset generate``."""
+"""``poseaug transpose train|eval|export-onnx|quantize``, ``poseaug bench onnx`` and ``poseaug dataset generate``."""
 
 from __future__ import annotations
 
@@ -92,8 +92,20 @@ def register(groups) -> None:
     p.add_argument("--float16", action="store_true", help="store weights as float16 (half the size; parity re-checked)")
     p.add_argument("--parity-frames", type=_positive_int, default=300,
                    help="frames of a plausible IMU stream on which onnxruntime and torch are compared (default 300)")
+    p.add_argument("--chunk", action="store_true",
+                   help="also write the chunk companion OUTPUT_STEM.chunk.onnx (T frames per call, same weights and "
+                        "state: 'poseaug stream --replay --speed 0' runs it several times faster)")
     p.add_argument("--json", action="store_true", help="print the export report as JSON")
     p.set_defaults(func=_export)
+
+    p = g.add_parser("quantize", help="a lower-latency copy of a streaming export: int8 LSTM weights (onnxruntime "
+                                      "dynamic quantization; accuracy to be checked, e.g. benchmarks/model_cards.py)")
+    p.add_argument("model", type=Path, help="model.onnx from 'poseaug transpose export-onnx'")
+    p.add_argument("-o", "--output", required=True, type=Path, help="the quantized model.onnx")
+    p.add_argument("--parity-frames", type=_positive_int, default=600,
+                   help="frames of a plausible IMU stream on which the copy is compared with the source (default 600)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_quantize)
 
     bench = groups.group("bench", "benchmarks")
     p = bench.add_parser("onnx", help="per-frame latency of the ONNX streaming model vs torch (one thread)")
@@ -235,17 +247,34 @@ def _eval_noise(choice: str, extra: dict, ckpt: Path) -> tuple[str, str]:
 
 def _export(args: argparse.Namespace) -> int:
     from poseaug_stream.mocap.model import load_model
-    from poseaug_stream.mocap.onnx_export import export_onnx
+    from poseaug_stream.mocap.onnx_export import chunk_path, export_chunk_onnx, export_onnx
 
     net, extra = load_model(args.ckpt)
     meta = {"poseaug.source_ckpt": args.ckpt.name, "poseaug.training": json.dumps(extra, sort_keys=True)}
-    report = export_onnx(net, args.output, float16=args.float16, parity_frames=args.parity_frames, metadata=meta)
+    reports = [export_onnx(net, args.output, float16=args.float16, parity_frames=args.parity_frames, metadata=meta)]
+    if args.chunk:
+        reports.append(export_chunk_onnx(net, chunk_path(args.output), float16=args.float16,
+                                         parity_frames=args.parity_frames, metadata=meta))
+    for report in reports:
+        if args.json:
+            print(json.dumps(report.as_json()))
+        else:
+            print(f"{report.path}: {report.size_bytes / 1e6:.2f} MB{' (float16 weights)' if report.float16 else ''}, "
+                  f"parity over {report.parity_frames} frames: rotations {report.parity_rot_max_abs:.2g}, "
+                  f"translation {report.parity_trans_max_abs:.2g} m")
+    return 0
+
+
+def _quantize(args: argparse.Namespace) -> int:
+    from poseaug_stream.mocap.onnx_quantize import quantize_lstm_int8
+
+    report = quantize_lstm_int8(args.model, args.output, parity_frames=args.parity_frames)
     if args.json:
         print(json.dumps(report.as_json()))
     else:
-        print(f"{report.path}: {report.size_bytes / 1e6:.2f} MB{' (float16 weights)' if report.float16 else ''}, "
-              f"parity over {report.parity_frames} frames: rotations {report.parity_rot_max_abs:.2g}, "
-              f"translation {report.parity_trans_max_abs:.2g} m")
+        print(f"{report.path}: {report.size_bytes / 1e6:.2f} MB (from {report.source_size_bytes / 1e6:.2f} MB), "
+              f"{report.quantized_lstms} LSTMs int8; against the source over {report.parity_frames} frames: "
+              f"rotations {report.parity_rot_max_abs:.2g}, translation {report.parity_trans_max_abs:.2g} m")
     return 0
 
 

@@ -71,6 +71,18 @@ def transpose_input_torch(ori: "torch.Tensor", acc_global_m_s2: "torch.Tensor", 
     return torch.cat([acc_root.flatten(-2), rel_ori.flatten(-3)], dim=-1)
 
 
+def plausible_transpose_input(frames: int, seed: int = 0) -> np.ndarray:
+    """(frames, 72) float32 TransPose input of six sensors turning smoothly and accelerating
+    mildly: a cheap stand-in stream for parity checks and timing (no motion behind it)."""
+    from poseaug_stream.body.rotations import axis_angle_to_matrix
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames)[:, None, None] / 60.0
+    aa = rng.normal(0, 0.6, (1, 6, 3)) * np.sin(2 * np.pi * rng.uniform(0.3, 1.5, (1, 6, 1)) * t + rng.uniform(0, 6, (1, 6, 1)))
+    acc = rng.normal(0, 3.0, (1, 6, 3)) * np.cos(2 * np.pi * rng.uniform(0.5, 2.0, (1, 6, 1)) * t)
+    return transpose_input(axis_angle_to_matrix(aa), acc).astype(np.float32)
+
+
 def imu_transpose_input(imu: ImuSequence, acc_scale: float = ACC_SCALE) -> np.ndarray:
     """(T, 72) TransPose input of an :class:`ImuSequence` in our site order (sensor-frame
     specific force is converted to global free acceleration first)."""

@@ -170,9 +170,10 @@ def feet_positions(local_rot: torch.Tensor, offsets_m: torch.Tensor) -> torch.Te
     """(..., 24, 3, 3) local rotations -> (..., 2, 3) toe joints (10, 11) relative to the root
     joint, world axes (forward kinematics of the two legs, both at once)."""
     g = local_rot[..., :1, :, :]  # (..., 1, 3, 3): the root, shared by both legs
-    p = torch.zeros_like(local_rot[..., :2, :, 0])
+    p = None  # not zeros_like(...): a traced zeros_like freezes the batch shape in an ONNX export
     for joints in _LEG_CHAIN:
-        p = p + (g @ offsets_m[list(joints)].unsqueeze(-1)).squeeze(-1)
+        term = (g @ offsets_m[list(joints)].unsqueeze(-1)).squeeze(-1)
+        p = term if p is None else p + term
         if joints[0] != 10:
             g = g @ local_rot[..., list(joints), :, :]
     return p

@@ -41,14 +41,15 @@ import torch
 from torch import nn
 
 from poseaug_stream.errors import InputError
-from poseaug_stream.imu.transpose_input import INPUT_SIZE
-from poseaug_stream.mocap.model import STAGE_NAMES, StreamState, TransPoseNet, initial_state, step
+from poseaug_stream.imu.transpose_input import INPUT_SIZE, plausible_transpose_input as plausible_imu  # noqa: F401
+from poseaug_stream.mocap.model import (STAGE_NAMES, StreamState, TransPoseNet, feet_positions, fused_velocity,
+                                        initial_state, reduced_to_local, step)
 # The runtime that reads these files is torch-free (the live side); re-exported so the names
 # this module used to define keep working.
 from poseaug_stream.stream.onnx_runtime import (  # noqa: F401
-    ONNX_FORMAT, OnnxPoseStreamer, StreamFrame, _check_graph, _check_state, session_options, state_names,
-    state_shapes,
+    ONNX_FORMAT, OnnxPoseStreamer, StreamFrame, _check_graph, _check_state, session_options, state_names, state_shapes,
 )
+from poseaug_stream.stream.onnx_chunk import CHUNK_FORMAT, chunk_path  # noqa: F401
 from poseaug_stream.utils.atomic import atomic_write_bytes
 
 log = logging.getLogger(__name__)
@@ -81,6 +82,31 @@ class StepGraph(nn.Module):
     def forward(self, imu: torch.Tensor, *state: torch.Tensor):
         out, new = step(self.net, _unflatten_state(list(state)), imu)
         return (out.local_rot, out.contact_prob, *_flatten_state(new))
+
+
+class ChunkGraph(nn.Module):
+    """:func:`step` over T frames at once (what ``export_chunk_onnx`` traces): the LSTMs run
+    the whole chunk in one call, the kinematics are batched over T. The floor-constrained
+    translation is a scan over frames, left to the runtime (a few flops per frame): the graph
+    gives each frame's feet and fused velocity instead."""
+
+    def __init__(self, net: TransPoseNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, imu: torch.Tensor, *state: torch.Tensor):
+        k = 2 * len(STAGE_NAMES)
+        rnn = {s: (state[2 * i], state[2 * i + 1]) for i, s in enumerate(STAGE_NAMES)}
+        last_feet, started = state[k], state[k + 1]
+        out, new = self.net(imu.unsqueeze(0), rnn)
+        root_rot = imu[:, -9:].unflatten(-1, (3, 3))
+        local = reduced_to_local(out.rot6d[0], root_rot)
+        feet = feet_positions(local, self.net.offsets_m)
+        first = last_feet[0] * started + feet[0] * (1.0 - started)  # no previous frame: the feet have not moved
+        last = torch.cat([first.unsqueeze(0), feet[:-1]], dim=0)
+        vel = fused_velocity(feet, last, out.contact_logit[0], out.velocity[0], root_rot, self.net.config)
+        flat = [t for s in STAGE_NAMES for t in new[s]]
+        return (local, torch.sigmoid(out.contact_logit[0]), feet, vel, *flat)
 
 
 def float16_rounded(net: TransPoseNet) -> TransPoseNet:
@@ -177,16 +203,72 @@ def export_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = False, p
     return ExportReport(path, len(data), float16, rot, tr, parity_frames)
 
 
-def plausible_imu(frames: int, seed: int = 0) -> np.ndarray:
-    """(frames, 72) TransPose input of six sensors turning smoothly and accelerating mildly."""
-    from poseaug_stream.body.rotations import axis_angle_to_matrix
-    from poseaug_stream.imu.transpose_input import transpose_input
+def export_chunk_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = False, parity_frames: int = 300,
+                      metadata: dict[str, str] | None = None) -> ExportReport:
+    """Export the online ``net`` as a chunk graph (:class:`ChunkGraph`: T frames per call, for
+    offline replay at full speed) to ``path`` (atomically), the companion of the per-frame file
+    (same weights, same state layout: a stream can switch between them between frames).
+    Parity: the chunk runtime against torch :func:`step` frame by frame, over chunks of uneven
+    sizes; raises ``RuntimeError`` beyond :data:`PARITY_TOLERANCE`."""
+    import onnx
 
-    rng = np.random.default_rng(seed)
-    t = np.arange(frames)[:, None, None] / 60.0
-    aa = rng.normal(0, 0.6, (1, 6, 3)) * np.sin(2 * np.pi * rng.uniform(0.3, 1.5, (1, 6, 1)) * t + rng.uniform(0, 6, (1, 6, 1)))
-    acc = rng.normal(0, 3.0, (1, 6, 3)) * np.cos(2 * np.pi * rng.uniform(0.5, 2.0, (1, 6, 1)) * t)
-    return transpose_input(axis_angle_to_matrix(aa), acc).astype(np.float32)
+    if net.config.variant != "online":
+        raise InputError(None, "variant", "only the online model streams; train with --variant online")
+    ref = float16_rounded(net) if float16 else TransPoseNet(net.config)
+    if not float16:
+        ref.load_state_dict(net.state_dict())
+    ref = ref.cpu().eval()
+    state = initial_state(ref)
+    rnn_names = [f"{hc}.{s}" for s in STAGE_NAMES for hc in ("h", "c")]
+    example = (torch.zeros(8, INPUT_SIZE), *[t for s in STAGE_NAMES for t in state.rnn[s]], state.last_feet,
+               state.started)
+    buf = io.BytesIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(ChunkGraph(ref).eval(), example, buf, dynamo=False, opset_version=OPSET,
+                          do_constant_folding=True,
+                          input_names=["imu"] + [f"in.{n}" for n in rnn_names] + ["in.last_feet", "in.started"],
+                          output_names=["local_rot", "contact_prob", "feet", "vel"] + [f"out.{n}" for n in rnn_names],
+                          dynamic_axes={n: {0: "frames"} for n in ("imu", "local_rot", "contact_prob", "feet", "vel")})
+    model = onnx.load_from_string(buf.getvalue())
+    if float16:
+        _weights_to_float16(model)
+    meta = {"poseaug.format": CHUNK_FORMAT, "poseaug.config": json.dumps(ref.config.as_json(), sort_keys=True),
+            "poseaug.floor_y": repr(float(ref.floor_y)), "poseaug.float16_weights": str(bool(float16)).lower(),
+            **(metadata or {})}
+    for k, v in meta.items():
+        model.metadata_props.add(key=k, value=v)
+    onnx.checker.check_model(model)
+    data = model.SerializeToString()
+    path = Path(path)
+    atomic_write_bytes(path, data)
+    rot, tr = check_chunk_parity(ref, path, plausible_imu(parity_frames))
+    if rot > PARITY_TOLERANCE:
+        raise RuntimeError(f"ONNX chunk parity failed: rotations differ by {rot:.3g} > {PARITY_TOLERANCE}")
+    return ExportReport(path, len(data), float16, rot, tr, parity_frames)
+
+
+@torch.no_grad()
+def check_chunk_parity(net: TransPoseNet, chunk_file: str | Path, imu: np.ndarray) -> tuple[float, float]:
+    """Max abs difference of local rotations and translations, torch :func:`step` frame by frame
+    vs the chunk runtime over chunks of 1, 7, 64, ... frames (state carried across chunks)."""
+    from poseaug_stream.stream.onnx_chunk import load_chunk_model, run_chunk
+
+    chunk = load_chunk_model(chunk_file)
+    h = chunk.new_state()
+    state = initial_state(net)
+    rot = tr = 0.0
+    sizes, i, k = (1, 7, 64, 3), 0, 0
+    while i < len(imu):
+        block = imu[i:i + sizes[k % len(sizes)]]
+        got = run_chunk(chunk, h, block)
+        for j, frame in enumerate(block):
+            out, state = step(net, state, torch.from_numpy(frame).unsqueeze(0))
+            rot = max(rot, float(np.abs(out.local_rot[0].numpy() - got.local_rot[j]).max()))
+            tr = max(tr, float(np.abs(out.trans[0].numpy() - got.trans[j]).max()))
+        i += len(block)
+        k += 1
+    return rot, tr
 
 
 @torch.no_grad()

@@ -27,6 +27,7 @@ from poseaug_stream.body.skeleton import NUM_JOINTS, PARENTS
 from poseaug_stream.imu.sites import load_sites
 from poseaug_stream.imu.transpose_input import INPUT_SIZE, transpose_input
 from poseaug_stream.stream.onnx_runtime import OnnxPoseStreamer
+from poseaug_stream.errors import InputError
 from poseaug_stream.utils.input_files import check_input_file
 
 log = logging.getLogger(__name__)
@@ -71,6 +72,7 @@ class OnnxPoseEstimator:
     def __init__(self, model_path: str | Path, threads: int = 1, warmup: int = 3):
         self.streamer = OnnxPoseStreamer(model_path, threads=threads)
         self.path = Path(model_path)
+        self._chunk = None  # the chunk companion: None = not looked for yet, False = none usable
         self.name = f"onnx:{self.path.name}"
         # onnxruntime allocates on its first runs; do that now, not on the first live frame
         x = model_input(np.tile(np.eye(3), (6, 1, 1)), np.zeros((6, 3)))
@@ -84,6 +86,40 @@ class OnnxPoseEstimator:
     def step(self, x72: np.ndarray) -> PoseFrame:
         out = self.streamer.step(x72)
         return PoseFrame(out.local_rot, out.trans, out.contact_prob)
+
+    def step_many(self, x72: np.ndarray) -> list[PoseFrame]:
+        """(T, 72) consecutive frames -> their T poses, the state carried past the last: one
+        call of the chunk companion (:mod:`poseaug_stream.stream.onnx_chunk`) when the model
+        has a usable one, else T calls of :meth:`step` (the same poses either way)."""
+        x = np.asarray(x72, dtype=np.float32).reshape(-1, INPUT_SIZE)
+        chunk = self._chunk_model()
+        if chunk is None or not np.isfinite(x).all():  # a bad frame: step() raises for that frame alone
+            return [self.step(f) for f in x]
+        from poseaug_stream.stream.onnx_chunk import run_chunk
+
+        out = run_chunk(chunk, self.streamer.live_state, x)
+        return [PoseFrame(out.local_rot[i], out.trans[i], out.contact_prob[i]) for i in range(len(x))]
+
+    def _chunk_model(self):
+        """The chunk companion beside the model file, loaded on first use and checked against
+        the per-frame model on a few frames (a stale or foreign companion is not used: logged)."""
+        if self._chunk is None:
+            self._chunk = False
+            from poseaug_stream.stream.onnx_chunk import chunk_path, companion_problem, load_chunk_model
+
+            path = chunk_path(self.path)
+            if path.is_file():
+                try:
+                    chunk = load_chunk_model(path)
+                except InputError as exc:
+                    log.warning("not using the chunk model: %s", exc)
+                else:
+                    problem = companion_problem(chunk, self.streamer.model)
+                    if problem:
+                        log.warning("not using the chunk model %s: %s", path, problem)
+                    else:
+                        self._chunk = chunk
+        return self._chunk or None
 
 
 class SensorBonePose:

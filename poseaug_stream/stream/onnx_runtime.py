@@ -231,6 +231,12 @@ class OnnxPoseStreamer:
         self._state.reset()
 
     @property
+    def live_state(self) -> dict[str, np.ndarray]:
+        """The buffers the next :meth:`step` reads (live views: a chunk runner advances them
+        in place, :func:`poseaug_stream.stream.onnx_chunk.run_chunk`)."""
+        return self._state.current
+
+    @property
     def state(self) -> dict[str, np.ndarray]:
         """A copy of the current state (``set_state`` restores it)."""
         return self._state.snapshot()

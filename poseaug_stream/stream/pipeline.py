@@ -81,6 +81,10 @@ class PipelineConfig:
     ``sink_thread``: run the sinks that do file or network I/O (``Sink.blocking_io``: recorder,
     VMC, LSL, rerun) on a writer thread behind a bounded queue (:mod:`.sinks.worker`), so a
     frame's latency ends when its pose is handed over; False writes them on the loop's thread.
+    ``model_batch``: frames per model call when one read delivers several (an offline replay at
+    ``--speed 0``) and the estimator has ``step_many``: the frames of a read are calibrated one
+    by one, then stepped together (the same poses, several times the throughput with a chunk
+    model, :mod:`.onnx_chunk`), then written. 1 (default, live): each frame alone, as it comes.
     """
 
     gap_policy: str = "interpolate"
@@ -89,12 +93,15 @@ class PipelineConfig:
     read_timeout_s: float = 0.02
     realtime: bool = False
     sink_thread: bool = True
+    model_batch: int = 1
 
     def __post_init__(self) -> None:
         if self.gap_policy not in GAP_POLICIES:
             raise ValueError(f"gap_policy must be one of {GAP_POLICIES}, got {self.gap_policy!r}")
         if self.max_fill < 0 or self.read_timeout_s < 0 or (self.rate_hz is not None and self.rate_hz <= 0):
             raise ValueError("max_fill and read_timeout_s must be >= 0 and rate_hz > 0")
+        if self.model_batch < 1:
+            raise ValueError(f"model_batch must be >= 1, got {self.model_batch}")
 
 
 @dataclass
@@ -218,6 +225,10 @@ class Pipeline:
         self.sensor_flags = SensorFlags(self.sites)  # per-sensor status bits, warned once each
         self.scheduling = "normal"
         self._infer_s = 0.0  # model time of the frame being processed (per-stage latency)
+        # model_batch: outputs calibrated but not stepped yet, with their arrival, decoded and
+        # start times (per-stage latency), in order
+        self._batched = config.model_batch > 1 and callable(getattr(estimator, "step_many", None))
+        self._pending: list[tuple[PoseOutput, float, float | None, float]] = []
         self._inline_sinks = list(self.sinks)
         self.sink_worker: SinkWorker | None = None
 
@@ -285,6 +296,7 @@ class Pipeline:
             if cal is not None:
                 st.calibration = cal
                 if self.estimator is not None:
+                    self._step_pending()  # frames before the reset belong to the old stream
                     self.estimator.reset()
                 st.last_sample = None  # the model starts with the next sample: no fill across
                 if self.on_calibrated is not None:
@@ -304,12 +316,17 @@ class Pipeline:
                 stats.filled += n
         outs.append(self._output(sample, arrival.arrival_s, False))
         st.last_sample = sample
+        stats.poses += len(outs)
+        decoded_s = arrival.arrival_s if arrival.decoded_s is None else arrival.decoded_s
+        if self._batched:  # stepped, written and timed by _flush, with the other frames of this read
+            # one latency row per arrival, as below: on its sample's output (after the gap fills)
+            self._pending.extend((out, arrival.arrival_s, decoded_s if i == len(outs) - 1 else None, started_s)
+                                 for i, out in enumerate(outs))
+            return []
         sinks_s = time.perf_counter()
         for out in outs:
             self._emit(out, arrival.arrival_s)
         done_s = time.perf_counter()
-        stats.poses += len(outs)
-        decoded_s = arrival.arrival_s if arrival.decoded_s is None else arrival.decoded_s
         # contiguous stages: calibrate is everything before the sinks except the model steps
         stats.stages.stamp(arrival.arrival_s, decoded_s, started_s, sinks_s - self._infer_s, sinks_s, done_s)
         return outs
@@ -325,13 +342,42 @@ class Pipeline:
             bone, acc = st.calibration.apply(ori, sample.acc_m_s2)
         x = model_input(bone, acc) if self._full_body else np.zeros(0, np.float32)
         pose = None
-        if self.estimator is not None:
+        if self.estimator is not None and not self._batched:
             t0 = time.perf_counter()
             pose = self.estimator.step(x)
             self._infer_s += time.perf_counter() - t0
         t = int(sample.time_us)
         return PoseOutput(int(sample.seq), t, st.clock.to_host(t * 1e-6), arrival_s, filled, sample, bone, acc, x,
                           pose)
+
+    def _step_pending(self) -> float:
+        """Step the model over the pending outputs that have no pose yet (one ``step_many``);
+        returns the model time in seconds."""
+        todo = [p[0] for p in self._pending if p[0].pose is None]
+        if not todo or self.estimator is None:
+            return 0.0
+        t0 = time.perf_counter()
+        poses = self.estimator.step_many(np.stack([o.model_input for o in todo]))
+        for out, pose in zip(todo, poses):
+            out.pose = pose
+        return time.perf_counter() - t0
+
+    def _flush(self) -> list[PoseOutput]:
+        """``model_batch``: step, write and time the pending outputs; returns them in order."""
+        if not self._pending:
+            return []
+        infer_s = self._step_pending()
+        sinks_s = time.perf_counter()
+        for out, arrival_s, _, _ in self._pending:
+            self._emit(out, arrival_s)
+        done_s = time.perf_counter()
+        share = infer_s / len(self._pending)  # each frame's part of the chunk's model time
+        for out, arrival_s, decoded_s, started_s in self._pending:
+            if decoded_s is not None:
+                self.state.stats.stages.stamp(arrival_s, decoded_s, started_s, sinks_s - share, sinks_s, done_s)
+        outs = [p[0] for p in self._pending]
+        self._pending = []
+        return outs
 
     def _emit(self, out: PoseOutput, arrival_s: float) -> None:
         if self.sink_worker is not None:
@@ -459,6 +505,9 @@ class Pipeline:
                     break
                 for a in arrivals:
                     yield from self.process(a)
+                    if len(self._pending) >= self.config.model_batch:
+                        yield from self._flush()
+                yield from self._flush()  # never hold a read's frames back for the next read
                 if self.sink_worker is not None:
                     self.sink_worker.flush_raw()  # chunks that completed no pose (calibration, other frames)
         finally:

@@ -43,3 +43,19 @@ def run_offline(estimator, inputs: np.ndarray) -> np.ndarray:
     """(T, 72) -> (T, 24, 3, 3): a fresh pass of ``estimator`` over ``inputs``."""
     estimator.reset()
     return np.stack([estimator.step(x).local_rot for x in inputs])
+
+
+class ChunkingDouble(RecurrentDouble):
+    """:class:`RecurrentDouble` with ``step_many`` (as the ONNX estimator with a chunk model):
+    records the size of every chunk it is given."""
+
+    name = "chunking-double"
+
+    def __init__(self, alpha: float = 0.9):
+        super().__init__(alpha)
+        self.chunks: list[int] = []
+
+    def step_many(self, x72: np.ndarray) -> list[PoseFrame]:
+        x = np.asarray(x72).reshape(-1, 72)
+        self.chunks.append(len(x))
+        return [self.step(f) for f in x]
