@@ -35,6 +35,7 @@ from importlib import resources
 
 import numpy as np
 import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 from poseaug_stream.body.rotations import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from poseaug_stream.body.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, Skeleton, load_skeleton
@@ -223,11 +224,31 @@ def _quat_columns(body: BodyModel) -> np.ndarray:
     return body.q_index[:, None] + np.arange(4)[None, :]
 
 
+def _rotations_to_quat_xyzw(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations -> (..., 4) unit quaternions xyzw, w >= 0: exactly
+    :func:`~poseaug_stream.body.rotations.matrix_to_quat_wxyz` (reordered), ~4x faster on a
+    clip. scipy's ``from_matrix`` first checks every matrix (a batched LAPACK determinant and
+    Gram matrix, most of its time); the same test done here with whole-array products lets
+    the conversion skip it (``assume_valid``) when every matrix passes. Otherwise, all go
+    through scipy's own path (which projects or refuses them)."""
+    flat = m.reshape(-1, 3, 3)
+    gram = np.einsum("nij,nkj->nik", flat, flat)
+    eye = np.eye(3)
+    # scipy's test: det > 0 and Gram close to I (atol 1e-12, rtol 1e-5); for such a matrix the
+    # determinant is ~+-1, so its sign from the triple product is the same as LAPACK's.
+    if np.all(np.abs(gram - eye) <= 1e-12 + 1e-5 * eye):
+        det = np.einsum("ni,ni->n", flat[:, 0], np.cross(flat[:, 1], flat[:, 2]))
+        if np.all(det > 0):
+            quat = Rotation.from_matrix(flat, assume_valid=True).as_quat(canonical=True)
+            return quat.reshape(m.shape[:-2] + (4,))
+    return wxyz_to_xyzw(matrix_to_quat_wxyz(m))
+
+
 def motion_to_configuration(rotations: np.ndarray, trans_m: np.ndarray, body: BodyModel) -> np.ndarray:
     """SMPL local rotations (..., 24, 3, 3) and translation (..., 3) -> Pinocchio ``q`` (..., 99)."""
     rotations = np.asarray(rotations, dtype=np.float64)
     trans_m = np.asarray(trans_m, dtype=np.float64)
-    quat = wxyz_to_xyzw(matrix_to_quat_wxyz(rotations))          # (..., 24, 4) xyzw
+    quat = _rotations_to_quat_xyzw(rotations)                    # (..., 24, 4) xyzw
     q = np.empty(rotations.shape[:-3] + (body.nq,))
     q[..., :3] = trans_m + body.skeleton.rest_joints_m[0]
     q[..., _quat_columns(body)] = quat
@@ -276,14 +297,16 @@ class FrameTerms:
     jdot_v: np.ndarray
 
 
-# Cyclic shifts of (x, y, z): a x b = a[_R1] * b[_R2] - a[_R2] * b[_R1] along the last axis.
-_R1 = np.array([1, 2, 0])
-_R2 = np.array([2, 0, 1])
-# [p]x as a 3 x 3 matrix, flattened: entries (0,1), (0,2), (1,0), (1,2), (2,0), (2,1) are
-# -p_z, p_y, p_z, -p_x, -p_y, p_x.
-_SKEW_AT = np.array([1, 2, 3, 5, 6, 7])
-_SKEW_FROM = np.array([2, 1, 2, 0, 1, 0])
-_SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+# [p]x = p @ _SKEW reshaped to 3 x 3 (row-major [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]):
+# the cross-product matrices of many rows p in one product.
+_SKEW = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0],
+                  [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
+                  [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+_NEG_SKEW = -_SKEW
+# Rows of the (6, 72) angular-column block whose products sum to p: p_x = ([p]x R)_2. . R_1.,
+# p_y = ([p]x R)_0. . R_2., p_z = ([p]x R)_1. . R_0. (row-wise dot over each joint's 3 columns).
+_P_LIN = np.array([2, 0, 1])
+_P_ANG = np.array([4, 5, 3])
 
 
 def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.ndarray) -> FrameTerms:
@@ -293,8 +316,8 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     ``computeJointJacobiansTimeVariation`` (``data.dJ``); the per-joint quantities are read off
     those two 6 x nv matrices: the three angular columns of joint j are ``R_j`` (angular rows)
     and ``[p_j]x R_j`` (linear rows), which gives ``p_j``; a point Jacobian is
-    ``S_j * (J_lin - [p_j]x J_ang)`` with ``S_j`` the columns supporting joint j, and its time
-    derivative times v is ``S_j (dJ_lin - [p_j]x dJ_ang) v - p_dot_j x (S_j J_ang v)``.
+    ``S_j * [I, -[p_j]x] J`` with ``S_j`` the columns supporting joint j, and its time
+    derivative times v is ``[I, -[p_j]x, -[p_dot_j]x] (S_j dJ_lin v, S_j dJ_ang v, S_j J_ang v)``.
     (Checked against ``getFrameJacobian`` / ``getFrameClassicalAcceleration`` in
     LOCAL_WORLD_ALIGNED in the tests.) Few, whole-array numpy calls: this runs once per frame.
     """
@@ -305,27 +328,22 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     nv = J.shape[1]
     cols = body.angular_columns
     n = len(cols) // 3
-    JA = J.take(cols, axis=1).reshape(6, n, 3)       # [axis, joint, column of the joint]
-    R = JA[3:]                                       # R[l, j, k] = (R_j)_lk
-    # [p_j]x = (J_lin cols) R_j': p_x = ([p]x)_21, p_y = ([p]x)_02, p_z = ([p]x)_10.
-    p = (JA[:3].take(_R2, axis=0) * R.take(_R1, axis=0)).sum(axis=-1).T      # (n, 3)
-    skew = np.zeros((n, 9))
-    skew[:, _SKEW_AT] = p[:, _SKEW_FROM] * _SKEW_SIGN
-    jac = (skew.reshape(3 * n, 3) @ J[3:]).reshape(n, 3, nv)
-    np.subtract(J[:3], jac, out=jac)
+    JA = J.take(cols, axis=1)                        # (6, 3n): [axis, joint-major columns]
+    p = (JA.take(_P_LIN, axis=0) * JA.take(_P_ANG, axis=0)).reshape(3, n, 3).sum(axis=-1).T   # (n, 3)
+    # K_j = [I, -[p_j]x, -[p_dot_j]x], one 3 x 9 block per joint.
+    K = np.empty((n, 3, 9))
+    K[:, :, :3] = np.eye(3)
+    K[:, :, 3:6] = (p @ _NEG_SKEW).reshape(n, 3, 3)
+    jac = (K[:, :, :6].reshape(3 * n, 6) @ J).reshape(n, 3, nv)
     jac *= body.support_mask[:, None, :]
     vel = (jac.reshape(3 * n, nv) @ v).reshape(n, 3)
+    K[:, :, 6:] = (vel @ _NEG_SKEW).reshape(n, 3, 3)
     # Per joint, summed over its supporting columns: dJ v (linear, angular) and the angular
     # velocity J_ang v, in one product.
     X = np.empty((9, nv))
     np.multiply(data.dJ, v, out=X[:6])
     np.multiply(J[3:], v, out=X[6:])
-    Y = (body.support_float @ X.T).reshape(n, 3, 3)  # [joint, (dJ_lin v, dJ_ang v, omega), axis]
-    a = np.empty((n, 2, 3))
-    a[:, 0] = p
-    a[:, 1] = vel
-    b = Y[:, 1:]
-    crossed = a.take(_R1, axis=2) * b.take(_R2, axis=2)
-    crossed -= a.take(_R2, axis=2) * b.take(_R1, axis=2)
-    jdot_v = Y[:, 0] - crossed.sum(axis=1)
-    return FrameTerms(data.M.copy(), data.nle.copy(), p, R.transpose(1, 0, 2), jac, vel, jdot_v)
+    Y = body.support_float @ X.T                     # (n, 9)
+    jdot_v = np.einsum("jik,jk->ji", K, Y)
+    return FrameTerms(data.M.copy(), data.nle.copy(), p, JA[3:].reshape(3, n, 3).transpose(1, 0, 2), jac, vel,
+                      jdot_v)

@@ -165,6 +165,8 @@ class ForceQP:
         # Solve for x = lambda / force_scale (body weight), so that x = O(1) whatever the mass.
         self.force_scale = body.total_mass_kg * GRAVITY_M_S2
         self._R = np.zeros((N_LAMBDA, N_LAMBDA), order="F")
+        self._Q = np.zeros((n, n), order="F")      # the Gram matrix, then its Cholesky factor
+        self._rhs = np.zeros(n)                    # [L21' lambda + l31', 0]: the q_ddot solve
         self._fresh = True
         self.retries = 0          # frames solved again from a fresh solver state
         # When a dict: this thread's CPU seconds per phase ("assembly": the Gram matrix, its
@@ -185,7 +187,8 @@ class ForceQP:
         - J_dot v) and the torque rows W^1/2 [M, -J_c^T, h] give it in one symmetric product;
         eps_theta (unit rows on the rotational columns, target b_theta) and eps_lambda (D =
         diag(lambda_weight / d_i^2)) are diagonal and added after. The corner gets 1 more than
-        the constant so that its pivot stays >= 1 whatever the fit."""
+        the constant so that its pivot stays >= 1 whatever the fit. The matrix is an internal
+        buffer: the next call (and :meth:`solve`, which factorises it in place) overwrites it."""
         cfg = self.config
         nv = self.body.nv
         nt = self._n_tracked_rows
@@ -197,7 +200,9 @@ class ForceQP:
         np.multiply(terms.M.T, self._w_sqrt_col, out=G[nt:, :nv])
         np.multiply(terms.jacobians[1:].reshape(N_LAMBDA, nv).T, self._neg_w_sqrt, out=G[nt:, nv:-1])
         np.multiply(terms.h, self.w_sqrt, out=G[nt:, -1])
-        Q = blas.dsyrk(1.0, G, trans=1, lower=1)
+        # Into the same buffer every frame (a fresh 145 x 145 result would be zero-filled and
+        # mapped anew each time); only its lower triangle is ever written, the rest stays zero.
+        Q = blas.dsyrk(1.0, G, beta=0.0, c=self._Q, trans=1, lower=1, overwrite_c=1)
         b_theta = cfg.kp_theta * targets.theta_error.ravel() - cfg.kd_theta * v[self.body.angular_columns]
         flat = Q.reshape(-1, order="F")          # a view: Q is Fortran-contiguous
         flat[self._theta_diag] += 1.0
@@ -258,9 +263,11 @@ class ForceQP:
         if prof is not None:
             t2 = time.thread_time()
         lam = res.x * sc
-        u = L[ll, :nv].T @ lam
-        u += L[-1, :nv]
-        a = blas.dtrsv(L[:nv, :nv], u, lower=1, trans=1)
+        # L' x = [u, 0, 0] has x = [L11^-T u, 0, 0]: the whole factor, no copy of its block.
+        rhs = self._rhs
+        np.matmul(L[ll, :nv].T, lam, out=rhs[:nv])
+        rhs[:nv] += L[-1, :nv]
+        a = blas.dtrsv(L, rhs, lower=1, trans=1)[:nv]
         a *= -1.0
         Jc = terms.jacobians[1:].reshape(-1, nv)
         tau = terms.M @ a + terms.h - Jc.T @ lam

@@ -138,3 +138,20 @@ def test_blocked_triangular_inverse_matches_lapack():
     singular = R.copy()
     singular[40, 40] = 0.0
     assert solver._lower_inverse(singular) is None
+
+
+def test_quaternions_are_scipys_bit_for_bit():
+    """Rotations that pass scipy's own test skip it (assume_valid); any that do not (float32
+    rounding, a reflection) take scipy's whole path: the same numbers, the same refusal."""
+    from poseaug_stream.augment.physics.model import _rotations_to_quat_xyzw, wxyz_to_xyzw
+    from poseaug_stream.body.rotations import matrix_to_quat_wxyz
+
+    rng = np.random.default_rng(5)
+    R = axis_angle_to_matrix(rng.normal(size=(50, 24, 3)) * 2.0)
+    R[0, 0] = np.diag([1.0, -1.0, -1.0])                          # w = 0: scipy's canonical sign
+    for m in (R, R.astype(np.float32).astype(np.float64)):
+        out = _rotations_to_quat_xyzw(m)
+        assert out.shape == (50, 24, 4)
+        np.testing.assert_array_equal(out, wxyz_to_xyzw(matrix_to_quat_wxyz(m)))
+    with pytest.raises(ValueError, match="determinant"):
+        _rotations_to_quat_xyzw(np.stack([np.eye(3), np.diag([1.0, 1.0, -1.0])]))
