@@ -232,12 +232,14 @@ def _rotations_to_quat_xyzw(m: np.ndarray) -> np.ndarray:
     the conversion skip it (``assume_valid``) when every matrix passes. Otherwise, all go
     through scipy's own path (which projects or refuses them)."""
     flat = m.reshape(-1, 3, 3)
-    gram = np.einsum("nij,nkj->nik", flat, flat)
-    eye = np.eye(3)
-    # scipy's test: det > 0 and Gram close to I (atol 1e-12, rtol 1e-5); for such a matrix the
-    # determinant is ~+-1, so its sign from the triple product is the same as LAPACK's.
-    if np.all(np.abs(gram - eye) <= 1e-12 + 1e-5 * eye):
-        det = np.einsum("ni,ni->n", flat[:, 0], np.cross(flat[:, 1], flat[:, 2]))
+    rows = (flat[:, 0], flat[:, 1], flat[:, 2])
+    # scipy's test: det > 0 and Gram close to I (atol 1e-12, rtol 1e-5), the Gram entries as
+    # row dot products; for such a matrix the determinant is ~+-1, so its sign from the triple
+    # product is the same as LAPACK's.
+    ok = all(np.all(np.abs(np.einsum("ni,ni->n", rows[i], rows[j]) - (i == j)) <= 1e-12 + 1e-5 * (i == j))
+             for i in range(3) for j in range(i, 3))
+    if ok:
+        det = np.einsum("ni,ni->n", rows[0], np.cross(rows[1], rows[2]))
         if np.all(det > 0):
             quat = Rotation.from_matrix(flat, assume_valid=True).as_quat(canonical=True)
             return quat.reshape(m.shape[:-2] + (4,))

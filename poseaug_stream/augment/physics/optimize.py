@@ -183,10 +183,13 @@ def prepare_reference(rotations: np.ndarray, trans_m: np.ndarray, fps: float, bo
     n = config.reference_smoothing_frames
     T = q.shape[0]
     v = np.zeros((T, body.nv))
-    for t in range(T):
-        lo, hi = max(t - n, 0), min(t + n, T - 1)
-        if hi > lo:
-            v[t] = pin.difference(body.model, q[lo], q[hi]) * fps / (hi - lo)
+    lo = np.maximum(np.arange(T) - n, 0)
+    hi = np.minimum(np.arange(T) + n, T - 1)
+    moving = hi > lo
+    if moving.any():
+        diff = pin.difference
+        v[moving] = np.array([diff(body.model, q[a], q[b]) for a, b in zip(lo[moving], hi[moving])]) \
+            * (fps / (hi - lo)[moving])[:, None]
     joint_vel = smoothed_velocity(positions, fps, n)
     smoothed = moving_average(positions, n)
     if config.theta_smoothing_frames > 0:
