@@ -305,6 +305,7 @@ _SKEW = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0],
                   [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
                   [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
 _NEG_SKEW = -_SKEW
+_EYE3 = np.eye(3)
 # Rows of the (6, 72) angular-column block whose products sum to p: p_x = ([p]x R)_2. . R_1.,
 # p_y = ([p]x R)_0. . R_2., p_z = ([p]x R)_1. . R_0. (row-wise dot over each joint's 3 columns).
 _P_LIN = np.array([2, 0, 1])
@@ -331,10 +332,10 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     cols = body.angular_columns
     n = len(cols) // 3
     JA = J.take(cols, axis=1)                        # (6, 3n): [axis, joint-major columns]
-    p = (JA.take(_P_LIN, axis=0) * JA.take(_P_ANG, axis=0)).reshape(3, n, 3).sum(axis=-1).T   # (n, 3)
+    p = np.add.reduce((JA.take(_P_LIN, axis=0) * JA.take(_P_ANG, axis=0)).reshape(3, n, 3), axis=-1).T  # (n, 3)
     # K_j = [I, -[p_j]x, -[p_dot_j]x], one 3 x 9 block per joint.
     K = np.empty((n, 3, 9))
-    K[:, :, :3] = np.eye(3)
+    K[:, :, :3] = _EYE3
     K[:, :, 3:6] = (p @ _NEG_SKEW).reshape(n, 3, 3)
     jac = (K[:, :, :6].reshape(3 * n, 6) @ J).reshape(n, 3, nv)
     jac *= body.support_mask[:, None, :]
@@ -346,6 +347,6 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     np.multiply(data.dJ, v, out=X[:6])
     np.multiply(J[3:], v, out=X[6:])
     Y = body.support_float @ X.T                     # (n, 9)
-    jdot_v = np.einsum("jik,jk->ji", K, Y)
+    jdot_v = (K @ Y[:, :, None])[:, :, 0]
     return FrameTerms(data.M.copy(), data.nle.copy(), p, JA[3:].reshape(3, n, 3).transpose(1, 0, 2), jac, vel,
                       jdot_v)

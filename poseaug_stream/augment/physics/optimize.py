@@ -267,15 +267,18 @@ def _gc_paused() -> Iterator[None]:
 
 
 def _finite(x: np.ndarray) -> bool:
-    """All entries finite, in one reduction: the sum of squares is finite iff they are (and
-    below ~1e154, which every guard here rejects anyway)."""
-    return math.isfinite(float(np.dot(x, x)))
+    """All entries of a 1-D array finite, in one reduction: the sum of squares is finite iff
+    they are (and below ~1e154, which every guard here rejects anyway)."""
+    return math.isfinite(x @ x)
+
+
+_max = np.maximum.reduce      # ndarray.max() without its Python-level wrapper (per-frame calls)
 
 
 def _acceptable(sol, config: PhysicsConfig) -> bool:
     # A NaN makes max() NaN and the comparison False: the bounds also reject non-finite values.
-    return (sol.solved and float(np.abs(sol.q_ddot).max()) <= config.max_accel
-            and float(np.abs(sol.forces).max()) <= config.max_force_n and _finite(sol.tau))
+    return (sol.solved and _max(np.abs(sol.q_ddot)) <= config.max_accel
+            and _max(np.abs(sol.forces), axis=None) <= config.max_force_n and _finite(sol.tau))
 
 
 def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, implementation, profile=None):
@@ -298,14 +301,16 @@ def _optimize_arrays(rotations, trans_m, fps, body, config, progress, source, im
     position_mode = config.position_target == "position"
     # The tracked joints' targets, gathered once: (T + 1, len(tracked), 3).
     target_positions = (ref.smoothed_positions if position_mode else ref.joint_vel)[:, tracked]
+    valid = ref.valid.tolist()
 
     def solve_frame(t: int, q: np.ndarray, v: np.ndarray):
         """The QP of frame t at state (q, v), or None when the frame must fall back."""
-        if not (ref.valid[t] and _finite(q) and _finite(v)):
+        if not (valid[t] and _finite(q) and _finite(v)):
             return None
         terms = frame_terms(body, data, q, v)
-        if not (_finite(terms.M.ravel()) and _finite(terms.h)
-                and float(np.abs(terms.positions - ref.positions[t]).max()) <= config.max_deviation_m):
+        # M depends on q alone (finite here, unit quaternions): h (with v) is the one to check.
+        if not (_finite(terms.h)
+                and _max(np.abs(terms.positions - ref.positions[t]), axis=None) <= config.max_deviation_m):
             return None
         # Rotation error per joint, in the joint's own frame: the angular part of log(q^-1 q_ref)
         # (pinocchio.difference), like the joint velocities.

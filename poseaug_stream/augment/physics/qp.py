@@ -208,7 +208,7 @@ class ForceQP:
         flat[self._theta_diag] += 1.0
         # distance_weights, as a column broadcast over each joint's three diagonal entries
         d = terms.positions[1:] - terms.positions[0]
-        flat[self._lambda_diag] += cfg.lambda_weight / np.maximum(np.einsum("ij,ij->i", d, d),
+        flat[self._lambda_diag] += cfg.lambda_weight / np.maximum(np.add.reduce(d * d, axis=1),
                                                                   cfg.min_root_distance_m ** 2)[:, None]
         flat[self._theta_rhs] -= b_theta
         flat[self._corner] += 1.0 + float(b_theta @ b_theta)
@@ -237,10 +237,10 @@ class ForceQP:
         if self._box:
             # c |p_dot_i| sc x_iy <= delta  <=>  x_iy <= delta / (c |p_dot_i| sc)  (support_coefficients)
             vel = terms.velocities[1:]
-            coef = np.sqrt(np.einsum("ij,ij->i", vel, vel))
+            coef = np.sqrt(np.add.reduce(vel * vel, axis=1))
             coef *= self._support_c * sc
-            delta = self.config.delta_w
-            self._ub[1::3] = np.where(coef > delta / _INF, delta / np.maximum(coef, 1e-300), _INF)
+            # delta / coef, or "no bound" (_INF) where that is beyond it (coef ~ 0)
+            np.minimum(self.config.delta_w / np.maximum(coef, 1e-300), _INF, out=self._ub[1::3])
         else:
             rows = support_coefficients(terms.velocities[1:], self.config.support_constraint, self.config.mu)
             C[self._support_rows, self._support_cols] = sc * rows.ravel()

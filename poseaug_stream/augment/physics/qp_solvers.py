@@ -180,7 +180,7 @@ class DaqpSolver(QPSolver):
             # of rows of L^-T, one batched product; the bounded variables' rows are rows of L^-T.
             nb = len(self._bounded)
             if nb:
-                np.take(Lt, self._bounded, axis=0, out=M[:nb])
+                Lt.take(self._bounded, axis=0, out=M[:nb])
             B = self._kron
             np.matmul(B, Lt.reshape(-1, B.shape[1], self.n), out=M[nb:].reshape(-1, B.shape[0], self.n))
         else:
@@ -198,7 +198,7 @@ class DaqpSolver(QPSolver):
         if nb:
             bu[:nb], bl[:nb] = ub[self._bounded], lb[self._bounded]
         f = self._f
-        np.copyto(f, w)
+        f[:] = w
         if self._model is None:
             self._model = self._daqp.Model()
             s = self._model.settings
