@@ -3,9 +3,13 @@
 One run, interleaved repetitions (medians), the load before each:
 
 - ``model_only``: the estimator stepped on the same frames' model inputs in a tight loop, the
-  ceiling any replay can reach (the online TransPose is recurrent: one frame per step);
+  ceiling of a frame-by-frame replay (the online TransPose is recurrent: one frame per step);
+- ``model_chunks``: the same inputs through the chunk companion (``step_many`` on chunks of
+  ``OFFLINE_MODEL_BATCH`` frames), the ceiling of a chunked replay;
 - ``pipeline``: :class:`~poseaug_stream.stream.pipeline.Pipeline` on a :class:`ReplaySource` at
-  speed 0 (no sinks), in process;
+  speed 0 (no sinks), in process, frame by frame (``model_batch`` 1, the live setting);
+- ``pipeline_chunked``: the same with ``model_batch`` = ``OFFLINE_MODEL_BATCH`` (what
+  ``poseaug stream --replay --speed 0`` runs);
 - ``cli_quiet`` / ``cli_status`` / ``cli_record``: the command itself in a child process, its
   frames over the loop's wall time (``elapsed_s`` of ``--stats-json`` less the start-up before
   the first frame is not separable, so it is included), with ``--quiet``, with the status line,
@@ -51,13 +55,23 @@ def _model_only(estimator, inputs: np.ndarray) -> float:
     return len(inputs) / (time.perf_counter() - t0)
 
 
-def _pipeline(path: Path, estimator) -> tuple[float, dict]:
+def _model_chunks(estimator, inputs: np.ndarray, chunk: int) -> float:
+    estimator.reset()
+    t0 = time.perf_counter()
+    for i in range(0, len(inputs), chunk):
+        estimator.step_many(inputs[i:i + chunk])
+    return len(inputs) / (time.perf_counter() - t0)
+
+
+def _pipeline(path: Path, estimator, model_batch: int = 1) -> tuple[float, dict]:
     from poseaug_stream.stream.mock.files import load_replay
-    from poseaug_stream.stream.pipeline import Pipeline
+    from poseaug_stream.stream.pipeline import Pipeline, PipelineConfig
     from poseaug_stream.stream.sources import ReplaySource
 
     estimator.reset()
-    pipe = Pipeline(ReplaySource.from_imu(load_replay(path), speed=0), estimator)
+    batch = {"batch": model_batch} if model_batch > 1 else {}
+    pipe = Pipeline(ReplaySource.from_imu(load_replay(path), speed=0, **batch), estimator,
+                    config=PipelineConfig(model_batch=model_batch))
     t0 = time.perf_counter()
     pipe.run()
     fps = pipe.stats.frames / (time.perf_counter() - t0)
@@ -86,6 +100,8 @@ def main() -> int:
     from poseaug_stream.imu.transpose_input import imu_transpose_input
     from poseaug_stream.stream.inference import DEFAULT_MODEL, OnnxPoseEstimator
     from poseaug_stream.stream.mock.scenario import capture_session, inertial_frame, random_mounting
+    from poseaug_stream.commands.stream import OFFLINE_MODEL_BATCH
+    from poseaug_stream.stream.onnx_chunk import chunk_path
     from poseaug_stream.stream.onnx_runtime import OnnxPoseStreamer, load_model
 
     model = Path(args.model) if args.model else DEFAULT_MODEL
@@ -96,7 +112,9 @@ def main() -> int:
     results = {"machine": machine_info(), "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                "command": f"python benchmarks/bench_replay.py --seconds {args.seconds:g} --reps {args.reps}",
                "model": str(model.relative_to(REPO) if model.is_relative_to(REPO) else model),
-               "frames": session.imu.num_frames, "goal_frames_per_s": GOAL_FRAMES_PER_S, "runs": []}
+               "frames": session.imu.num_frames, "goal_frames_per_s": GOAL_FRAMES_PER_S,
+               "chunk_model": chunk_path(model).name if chunk_path(model).is_file() else None,
+               "model_batch": OFFLINE_MODEL_BATCH, "runs": []}
     variants = {"cli_quiet": ["--quiet"], "cli_status": [], "cli_record": ["--quiet", "--record"]}
     option_models: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,8 +124,10 @@ def main() -> int:
         for rep in range(args.reps):
             run = {"rep": rep, "load_avg_before": load_avg(), "frames_per_s": {}}
             run["frames_per_s"]["model_only"] = round(_model_only(estimator, inputs), 1)
+            run["frames_per_s"]["model_chunks"] = round(_model_chunks(estimator, inputs, OFFLINE_MODEL_BATCH), 1)
             fps, lat = _pipeline(path, estimator)
             run["frames_per_s"]["pipeline"] = round(fps, 1)
+            run["frames_per_s"]["pipeline_chunked"] = round(_pipeline(path, estimator, OFFLINE_MODEL_BATCH)[0], 1)
             run["pipeline_stages_mean_ms"] = {k: v["mean_ms"] for k, v in lat.items() if k in ("calibrate", "infer",
                                                                                               "sinks")}
             for name, extra in variants.items():
