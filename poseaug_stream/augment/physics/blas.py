@@ -75,13 +75,21 @@ def _openblas_paths() -> tuple[str, ...]:
     return _SCANNED
 
 
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Limit BLAS to one thread inside the block (restored on exit)."""
+@lru_cache(maxsize=None)
+def _threadpool_limits():
+    """threadpoolctl's ``threadpool_limits``, or None; looked up once (a failed import walks
+    sys.path again on every attempt)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
-        threadpool_limits = None
+        return None
+    return threadpool_limits
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Limit BLAS to one thread inside the block (restored on exit)."""
+    threadpool_limits = _threadpool_limits()
     if threadpool_limits is not None:
         with threadpool_limits(limits=1, user_api="blas"):
             yield

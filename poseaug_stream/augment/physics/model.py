@@ -306,10 +306,10 @@ _SKEW = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0],
                   [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
 _NEG_SKEW = -_SKEW
 _EYE3 = np.eye(3)
-# Rows of the (6, 72) angular-column block whose products sum to p: p_x = ([p]x R)_2. . R_1.,
-# p_y = ([p]x R)_0. . R_2., p_z = ([p]x R)_1. . R_0. (row-wise dot over each joint's 3 columns).
-_P_LIN = np.array([2, 0, 1])
-_P_ANG = np.array([4, 5, 3])
+# The rows of J's angular-column block whose products sum to p, after the block itself:
+# p_x = ([p]x R)_2. . R_1., p_y = ([p]x R)_0. . R_2., p_z = ([p]x R)_1. . R_0. (row-wise dot
+# over each joint's 3 columns; rows 0-2 of J are [p]x R, rows 3-5 are R).
+_ROWS_FOR_P = np.array([0, 1, 2, 3, 4, 5, 2, 0, 1, 4, 5, 3])[:, None]
 
 
 def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.ndarray) -> FrameTerms:
@@ -331,14 +331,14 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     nv = J.shape[1]
     cols = body.angular_columns
     n = len(cols) // 3
-    JA = J.take(cols, axis=1)                        # (6, 3n): [axis, joint-major columns]
-    p = np.add.reduce((JA.take(_P_LIN, axis=0) * JA.take(_P_ANG, axis=0)).reshape(3, n, 3), axis=-1).T  # (n, 3)
+    JA = J[_ROWS_FOR_P, cols[None, :]]               # (12, 3n): J's 6 rows, then the rows p needs
+    p = np.add.reduce((JA[6:9] * JA[9:]).reshape(3, n, 3), axis=-1).T  # (n, 3)
     # K_j = [I, -[p_j]x, -[p_dot_j]x], one 3 x 9 block per joint.
     K = np.empty((n, 3, 9))
     K[:, :, :3] = _EYE3
     K[:, :, 3:6] = (p @ _NEG_SKEW).reshape(n, 3, 3)
     jac = (K[:, :, :6].reshape(3 * n, 6) @ J).reshape(n, 3, nv)
-    jac *= body.support_mask[:, None, :]
+    jac *= body.support_float[:, None, :]
     vel = (jac.reshape(3 * n, nv) @ v).reshape(n, 3)
     K[:, :, 6:] = (vel @ _NEG_SKEW).reshape(n, 3, 3)
     # Per joint, summed over its supporting columns: dJ v (linear, angular) and the angular
@@ -348,5 +348,5 @@ def compute_frame_terms(body: BodyModel, data: pin.Data, q: np.ndarray, v: np.nd
     np.multiply(J[3:], v, out=X[6:])
     Y = body.support_float @ X.T                     # (n, 9)
     jdot_v = (K @ Y[:, :, None])[:, :, 0]
-    return FrameTerms(data.M.copy(), data.nle.copy(), p, JA[3:].reshape(3, n, 3).transpose(1, 0, 2), jac, vel,
+    return FrameTerms(data.M.copy(), data.nle.copy(), p, JA[3:6].reshape(3, n, 3).transpose(1, 0, 2), jac, vel,
                       jdot_v)
