@@ -9,8 +9,11 @@ support as inequalities on lambda. Two exact eliminations make it a 69-variable 
    (q_ddot, lambda); no equality is left.
 2. q_ddot has no constraint, and the objective is strictly convex in it (the eps_theta rows
    cover every rotational DoF, M W M is positive definite), so for a given lambda it is
-   q_ddot*(lambda) = Qaa^-1 (MWJ lambda - ra) (one Cholesky of the 75 x 75 block). Substituting
-   gives the Schur complement in lambda.
+   q_ddot*(lambda) = Qaa^-1 (MWJ lambda - ra). Substituting gives the Schur complement in
+   lambda. Both come from one Cholesky of the bordered (q_ddot, lambda, 1) Gram matrix
+   (:meth:`ForceQP.gram`): its blocks are the factor of Qaa, the factor of the Schur
+   complement (the QP's Hessian, as DAQP takes it) and the linear terms already divided by
+   those factors.
 
 Same minimiser as the three-block problem (the tests compare with :mod:`.reference`), one small
 dense QP per frame (69 unknowns; 92 friction rows, plus 23 stationary-support rows or, for the
@@ -122,8 +125,6 @@ class ForceQP:
         self.w_tau = torque_weights(body, config)
         self.w_sqrt = np.sqrt(self.w_tau)
         self._n_tracked_rows = nt = 3 * len(self.tracked)
-        self.rot_select = np.zeros(nv)
-        self.rot_select[body.angular_columns] = 1.0
         # Columns of the bordered least squares: q_ddot (nv), lambda (69), the right-hand side.
         self._n = n = nv + N_LAMBDA + 1
         # Rows: the tracked joints' positions, then the torques (Fortran order: BLAS's syrk
