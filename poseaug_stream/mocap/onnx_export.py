@@ -158,49 +158,66 @@ class ExportReport:
                 "parity_frames": self.parity_frames}
 
 
-def export_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = False, parity_frames: int = 300,
-                metadata: dict[str, str] | None = None) -> ExportReport:
-    """Export the online ``net`` as a per-frame graph to ``path`` (atomically) and check parity:
-    onnxruntime vs torch frame by frame over ``parity_frames`` frames of a plausible IMU stream;
-    raises ``RuntimeError`` when rotations differ by more than :data:`PARITY_TOLERANCE`."""
-    import onnx
-
+def _reference(net: TransPoseNet, float16: bool) -> TransPoseNet:
+    """The network the file will compute: ``net`` on the CPU in eval mode, its weights rounded
+    to float16 values first when ``float16`` (parity is checked against this)."""
     if net.config.variant != "online":
         raise InputError(None, "variant", "only the online model streams frame by frame; train with --variant online")
     ref = float16_rounded(net) if float16 else TransPoseNet(net.config)
     if not float16:
         ref.load_state_dict(net.state_dict())
-    ref = ref.cpu().eval()
-    graph = StepGraph(ref).eval()
-    state = initial_state(ref)
-    example = (torch.zeros(1, INPUT_SIZE), *_flatten_state(state))
-    names = state_names(ref.config)
+    return ref.cpu().eval()
+
+
+def _trace(graph: nn.Module, example: tuple, **names: Any):
+    import onnx
+
     buf = io.BytesIO()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and LSTM batch notes
-        torch.onnx.export(graph, example, buf, dynamo=False, opset_version=OPSET, do_constant_folding=True,
-                          input_names=["imu"] + [f"in.{n}" for n in names],
-                          output_names=["local_rot", "contact_prob"] + [f"out.{n}" for n in names])
-    model = onnx.load_from_string(buf.getvalue())
+        torch.onnx.export(graph.eval(), example, buf, dynamo=False, opset_version=OPSET, do_constant_folding=True,
+                          **names)
+    return onnx.load_from_string(buf.getvalue())
+
+
+def _write(model, path: str | Path, meta: dict[str, str], float16: bool) -> tuple[Path, int]:
+    """float16 storage, metadata, checker, atomic write; returns (path, bytes)."""
+    import onnx
+
     if float16:
         _weights_to_float16(model)
-    meta = {"poseaug.format": ONNX_FORMAT, "poseaug.config": json.dumps(ref.config.as_json(), sort_keys=True),
-            "poseaug.state": json.dumps({n: list(t.shape) for n, t in zip(names, _flatten_state(state))}),
-            "poseaug.float16_weights": str(bool(float16)).lower(),
-            "poseaug.conventions": "imu: TransPose input (acc/30 in the root frame, rotations relative to the "
-                                   "root, root last); local_rot: SMPL-24 local rotations; trans: metres, Y up, 60 Hz",
-            **(metadata or {})}
     for k, v in meta.items():
         model.metadata_props.add(key=k, value=v)
     onnx.checker.check_model(model)
     data = model.SerializeToString()
     path = Path(path)
     atomic_write_bytes(path, data)
+    return path, len(data)
+
+
+def export_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = False, parity_frames: int = 300,
+                metadata: dict[str, str] | None = None) -> ExportReport:
+    """Export the online ``net`` as a per-frame graph to ``path`` (atomically) and check parity:
+    onnxruntime vs torch frame by frame over ``parity_frames`` frames of a plausible IMU stream;
+    raises ``RuntimeError`` when rotations differ by more than :data:`PARITY_TOLERANCE`."""
+    ref = _reference(net, float16)
+    state = initial_state(ref)
+    names = state_names(ref.config)
+    model = _trace(StepGraph(ref), (torch.zeros(1, INPUT_SIZE), *_flatten_state(state)),
+                   input_names=["imu"] + [f"in.{n}" for n in names],
+                   output_names=["local_rot", "contact_prob"] + [f"out.{n}" for n in names])
+    meta = {"poseaug.format": ONNX_FORMAT, "poseaug.config": json.dumps(ref.config.as_json(), sort_keys=True),
+            "poseaug.state": json.dumps({n: list(t.shape) for n, t in zip(names, _flatten_state(state))}),
+            "poseaug.float16_weights": str(bool(float16)).lower(),
+            "poseaug.conventions": "imu: TransPose input (acc/30 in the root frame, rotations relative to the "
+                                   "root, root last); local_rot: SMPL-24 local rotations; trans: metres, Y up, 60 Hz",
+            **(metadata or {})}
+    path, size = _write(model, path, meta, float16)
     rot, tr = check_parity(ref, path, plausible_imu(parity_frames))
     if rot > PARITY_TOLERANCE:
         raise RuntimeError(f"ONNX parity failed: rotations differ by {rot:.3g} > {PARITY_TOLERANCE}")
-    log.info("exported %s (%.2f MB), parity rot %.2g trans %.2g", path, len(data) / 1e6, rot, tr)
-    return ExportReport(path, len(data), float16, rot, tr, parity_frames)
+    log.info("exported %s (%.2f MB), parity rot %.2g trans %.2g", path, size / 1e6, rot, tr)
+    return ExportReport(path, size, float16, rot, tr, parity_frames)
 
 
 def export_chunk_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = False, parity_frames: int = 300,
@@ -210,42 +227,23 @@ def export_chunk_onnx(net: TransPoseNet, path: str | Path, *, float16: bool = Fa
     (same weights, same state layout: a stream can switch between them between frames).
     Parity: the chunk runtime against torch :func:`step` frame by frame, over chunks of uneven
     sizes; raises ``RuntimeError`` beyond :data:`PARITY_TOLERANCE`."""
-    import onnx
-
-    if net.config.variant != "online":
-        raise InputError(None, "variant", "only the online model streams; train with --variant online")
-    ref = float16_rounded(net) if float16 else TransPoseNet(net.config)
-    if not float16:
-        ref.load_state_dict(net.state_dict())
-    ref = ref.cpu().eval()
+    ref = _reference(net, float16)
     state = initial_state(ref)
     rnn_names = [f"{hc}.{s}" for s in STAGE_NAMES for hc in ("h", "c")]
     example = (torch.zeros(8, INPUT_SIZE), *[t for s in STAGE_NAMES for t in state.rnn[s]], state.last_feet,
                state.started)
-    buf = io.BytesIO()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(ChunkGraph(ref).eval(), example, buf, dynamo=False, opset_version=OPSET,
-                          do_constant_folding=True,
-                          input_names=["imu"] + [f"in.{n}" for n in rnn_names] + ["in.last_feet", "in.started"],
-                          output_names=["local_rot", "contact_prob", "feet", "vel"] + [f"out.{n}" for n in rnn_names],
-                          dynamic_axes={n: {0: "frames"} for n in ("imu", "local_rot", "contact_prob", "feet", "vel")})
-    model = onnx.load_from_string(buf.getvalue())
-    if float16:
-        _weights_to_float16(model)
+    model = _trace(ChunkGraph(ref), example,
+                   input_names=["imu"] + [f"in.{n}" for n in rnn_names] + ["in.last_feet", "in.started"],
+                   output_names=["local_rot", "contact_prob", "feet", "vel"] + [f"out.{n}" for n in rnn_names],
+                   dynamic_axes={n: {0: "frames"} for n in ("imu", "local_rot", "contact_prob", "feet", "vel")})
     meta = {"poseaug.format": CHUNK_FORMAT, "poseaug.config": json.dumps(ref.config.as_json(), sort_keys=True),
             "poseaug.floor_y": repr(float(ref.floor_y)), "poseaug.float16_weights": str(bool(float16)).lower(),
             **(metadata or {})}
-    for k, v in meta.items():
-        model.metadata_props.add(key=k, value=v)
-    onnx.checker.check_model(model)
-    data = model.SerializeToString()
-    path = Path(path)
-    atomic_write_bytes(path, data)
+    path, size = _write(model, path, meta, float16)
     rot, tr = check_chunk_parity(ref, path, plausible_imu(parity_frames))
     if rot > PARITY_TOLERANCE:
         raise RuntimeError(f"ONNX chunk parity failed: rotations differ by {rot:.3g} > {PARITY_TOLERANCE}")
-    return ExportReport(path, len(data), float16, rot, tr, parity_frames)
+    return ExportReport(path, size, float16, rot, tr, parity_frames)
 
 
 @torch.no_grad()
