@@ -37,6 +37,7 @@ CAPTURED = Path("/work/shared/mocap/bandai_namco_ds1") / CAPTURED_CLIP
 
 # Stage 2 as it was before the solver work (ProxQP, the former assembly): "today" in the results.
 TODAY_REF = "306715c"
+TODAY_NOTE = "ProxQP, former assembly"
 _TODAY_CHILD = """
 import json, sys, time
 import numpy as np
@@ -96,9 +97,12 @@ def solvers(args) -> dict:
         today = today_runner(args.today_ref, Path(tmp)) if args.today_ref else None
         result = run_solver_benchmark(motions, repeats=args.solver_repeats, today=today)
     result["today_ref"] = args.today_ref
+    result["today_note"] = args.today_note
+    result["assembly_note"] = "bordered Gram product, its Cholesky, rows"
     result["command"] = (f"python benchmarks/bench_physics.py --solvers-only --seconds {args.seconds:g} "
                          f"--solver-repeats {args.solver_repeats} --captured {args.captured} "
-                         f"--today-ref {args.today_ref}")
+                         f"--today-ref {args.today_ref}"
+                         + (f" --today-note '{args.today_note}'" if args.today_note != TODAY_NOTE else ""))
     atomic_write_json(args.solvers_output, result)
     for m in result["motions"]:
         parts = [f"{name} {r['cpu_frames_per_s']:.0f}/s ({r['cpu_ratio_vs_proxqp']:.2f}x proxqp"
@@ -127,6 +131,8 @@ def main() -> int:
     ap.add_argument("--solvers-output", type=Path, default=SOLVER_RESULTS)
     ap.add_argument("--today-ref", default=TODAY_REF,
                     help="git commit of stage 2 before the solver work, timed in the same run ('' to skip)")
+    ap.add_argument("--today-note", default=TODAY_NOTE,
+                    help="what the --today-ref code is, for the report (solver, assembly)")
     args = ap.parse_args()
     if args.solvers_only:
         solvers(args)

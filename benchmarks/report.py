@@ -74,15 +74,17 @@ def _physics_qp(r: dict) -> list[Row]:
                             f"{s['max_force_diff_vs_today_n']:.1e} N from its results" if "cpu_ratio_vs_today" in s else "")))
         t = m.get("today")
         if t:
-            rows.append((f"{m['motion']}: today's stage 2 ({r.get('today_ref')}: ProxQP, former assembly; baseline)",
+            rows.append((f"{m['motion']}: today's stage 2 ({r.get('today_ref')}: "
+                         f"{r.get('today_note', 'ProxQP, former assembly')}; baseline)",
                          f"{t['cpu_frames_per_s']:.0f} frames/s per core (CPU time); wall {t['frames_per_s']:.0f}",
                          f"child process, same rotation; vs exact: {t['max_joint_position_diff_vs_exact_m']:.1e} m, "
                          f"{t['max_force_diff_vs_exact_n']:.1e} N"))
         d = m["solvers"][r["default_solver"]]["profile_cpu_us_per_frame"]
         rows.append((f"{m['motion']}: where a frame's time goes with {r['default_solver']}",
                      ", ".join(f"{k} {v:.0f}" for k, v in sorted(d.items(), key=lambda kv: -kv[1])) + " us",
-                     "CPU microseconds per frame (dynamics: Pinocchio; assembly: objective, Schur complement, rows; "
-                     "solve: the QP solver; loop: targets, integration)"))
+                     "CPU microseconds per frame (dynamics: Pinocchio and the joints' terms; assembly: "
+                     + r.get("assembly_note", "objective, Schur complement, rows")
+                     + "; solve: the QP solver; loop: targets, integration; reference: the kinematic targets)"))
     g = r["goal"]
     rows.append(("goal: stage 2 >= %.0f frames/s per core" % g["frames_per_s_per_core_min"],
                  f"{g['worst_cpu_frames_per_s']:.0f} frames/s ({g['solver']}, slowest motion)",

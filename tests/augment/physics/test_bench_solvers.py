@@ -78,3 +78,26 @@ def test_todays_code_runs_in_the_same_rotation():
     assert d["cpu_ratio_vs_today"] > 1.0         # 10 s of CPU for 30 frames is slower than any solver
     f = d["max_force_diff_vs_today_n"]           # vs zero forces: the largest force component
     assert f > 10.0 and d["max_joint_position_diff_vs_today_m"] > 0.0
+
+
+def test_rows_name_what_todays_code_was(result):
+    """The 'today' row says which code the --today-ref commit is (its note), the profile row
+    what the assembly phase covers; results written before the notes existed keep the old text."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "benchmarks"))
+    try:
+        import report
+    finally:
+        sys.path.pop(0)
+    r = {**result, "today_ref": "abc1234", "today_note": "DAQP, the assembly before the bordered Gram",
+         "assembly_note": "bordered Gram product, its Cholesky, rows"}
+    m = r["motions"][0]
+    r["motions"] = [{**m, "today": {"frames_per_s": 500.0, "cpu_frames_per_s": 600.0,
+                                    "max_joint_position_diff_vs_exact_m": 1e-9, "max_force_diff_vs_exact_n": 1e-3}}]
+    labels = {row[0]: row for row in report._physics_qp(r)}
+    today = labels[f"{m['motion']}: today's stage 2 (abc1234: DAQP, the assembly before the bordered Gram; baseline)"]
+    assert today[1].startswith("600 frames/s per core")
+    profile = labels[f"{m['motion']}: where a frame's time goes with daqp"]
+    assert "assembly: bordered Gram product, its Cholesky, rows;" in profile[2]
+    old = {k: v for k, v in r.items() if k not in ("today_note", "assembly_note")}
+    assert any("(abc1234: ProxQP, former assembly; baseline)" in row[0] for row in report._physics_qp(old))
+    assert any("assembly: objective, Schur complement, rows;" in row[2] for row in report._physics_qp(old))
