@@ -127,7 +127,7 @@ _CD = np.array([7, 8, 6, 8, 6, 7, 4, 5, 3])
 
 def nearest_rotation(m: np.ndarray) -> np.ndarray:
     """(..., 3, 3) -> (..., 3, 3) the nearest rotation (Frobenius), the same as
-    :func:`poseaug_stream.body.rotations.orthonormalize` to rounding, ~10x faster on a clip's
+    :func:`poseaug_stream.body.rotations.orthonormalize` to rounding, ~4x faster on a clip's
     worth of averaged rotations.
 
     Newton's iteration for the orthogonal polar factor, X <- (X + X^-T) / 2 (X^-T = cofactor
@@ -256,7 +256,7 @@ def _timed_terms(frame_terms, profile: dict[str, float]):
 def _gc_paused() -> Iterator[None]:
     """The cyclic garbage collector off inside the block (restored after). The sequence loop
     makes no reference cycles, only many short-lived small arrays freed by reference counting:
-    the collector would only walk them (~3 % of the loop's time)."""
+    the collector would only walk them (~2-3 % of the loop's time, measured with perf)."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
