@@ -190,7 +190,8 @@ def _stream_latency(r: dict) -> list[Row]:
     """Rows of benchmarks/results/stream_latency.json (issue 19: the per-stage breakdown, recorder
     and VMC on, sinks on the loop's thread against the sinks' writer thread, same run)."""
     labels = {"sinks_inline": "sinks on the loop's thread (before)", "sinks_thread": "sinks on the writer thread (now)",
-              "sinks_thread_realtime": "sinks on the writer thread, --realtime (SCHED_FIFO)"}
+              "sinks_thread_realtime": "sinks on the writer thread, --realtime (SCHED_FIFO)",
+              "sinks_thread_int8": "sinks on the writer thread, int8-LSTM model (transpose_online_captured_int8)"}
     goal = r["goal_ms"]
     rows = []
     for name, v in r["summary"].items():
@@ -215,6 +216,13 @@ def _stream_latency(r: dict) -> list[Row]:
                      f"medians of {len(r['runs']) // max(1, len(r['summary']))} interleaved runs per variant, "
                      f"{r['session']['frames']}-frame sessions ({r['runs'][0]['latency_ms']['total']['count']} "
                      f"after the calibration){sent_txt}"))
+    if "sinks_thread_int8" in r["summary"] and "sinks_thread" in r["summary"]:
+        a, b = r["summary"]["sinks_thread"], r["summary"]["sinks_thread_int8"]
+        rows.append(("int8-LSTM model / default model, sinks on the writer thread (same run)",
+                     f"total p50 {b['total']['p50_ms'] / a['total']['p50_ms']:.2f}x, p99 "
+                     f"{b['total']['p99_ms'] / a['total']['p99_ms']:.2f}x; infer p50 "
+                     f"{b['infer']['p50_ms'] / a['infer']['p50_ms']:.2f}x",
+                     "its accuracy against the default model's: models/transpose_online_captured_int8.md"))
     return rows
 
 
@@ -224,7 +232,10 @@ def _replay(r: dict) -> list[Row]:
     load = r.get("load_1min") or []
     load_txt = f"load {load[0]:.1f}-{load[1]:.1f}" if load else "load not recorded"
     labels = {"model_only": "ONNX model alone, 1 thread, frame by frame (ceiling)",
-              "pipeline": "Pipeline on a ReplaySource at speed 0, in process",
+              "pipeline": "Pipeline on a ReplaySource at speed 0, in process, frame by frame (model_batch 1)",
+              "model_chunks": f"ONNX chunk companion alone, chunks of {r.get('model_batch')} frames",
+              "pipeline_chunked": f"Pipeline on a ReplaySource at speed 0, in process, model_batch "
+                                  f"{r.get('model_batch')} (what --speed 0 runs)",
               "cli_quiet": "`poseaug stream --replay --speed 0 --quiet`",
               "cli_status": "`poseaug stream --replay --speed 0` (status line)",
               "cli_record": "`poseaug stream --replay --speed 0 --quiet --record`",
