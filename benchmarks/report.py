@@ -226,6 +226,19 @@ def _stream_latency(r: dict) -> list[Row]:
     return rows
 
 
+def _idle(r: dict) -> list[Row]:
+    """Rows of benchmarks/results/idle.json (issue 19: what the wait between live frames costs)."""
+    load = r.get("load_avg_before") or []
+    rows = []
+    for c in r["cells"]:
+        if c["gap_ms"] == 0:
+            continue
+        rows.append((f"{c['size']}: matrix-vector burst after {c['gap_ms']:g} ms {c['wait']}ing",
+                     f"{c['ratio_to_back_to_back']:.2f}x back to back", f"p50 {c['burst_p50_ms']:.3f} ms; "
+                     f"load {load[0]:.1f} before" if load else f"p50 {c['burst_p50_ms']:.3f} ms"))
+    return rows
+
+
 def _replay(r: dict) -> list[Row]:
     """Rows of benchmarks/results/replay.json (issue 19: offline replay throughput at --speed 0)."""
     med, ratio = r["median_frames_per_s"], r["ratio_to_model_only"]
@@ -412,6 +425,8 @@ FORMATTERS: dict[str, tuple[str, Callable[[dict], list[Row]], str]] = {
     "stream.json": ("Live streaming (mock device on a pty, shipped ONNX model)", _stream, "python benchmarks/bench_stream.py; python benchmarks/soak_stream.py"),
     "stream_latency.json": ("Live latency per stage (issue 19: 60 Hz, default scheduler, recorder and VMC on)",
                             _stream_latency, "python benchmarks/bench_stream.py --latency"),
+    "idle.json": ("What the wait between live frames costs (this machine, plain numpy; issue 19)", _idle,
+                  "python benchmarks/bench_idle.py"),
     "replay.json": ("Offline replay throughput (--speed 0, shipped ONNX model)", _replay,
                     "python benchmarks/bench_replay.py"),
     "augment.json": ("PoseAugment stage 1 (VAE generation)", _augment, "python benchmarks/bench_augment.py"),
