@@ -233,7 +233,8 @@ def _idle(r: dict) -> list[Row]:
     for c in r["cells"]:
         if c["gap_ms"] == 0:
             continue
-        rows.append((f"{c['size']}: matrix-vector burst after {c['gap_ms']:g} ms {c['wait']}ing",
+        rows.append((f"{c['size']}: matrix-vector burst after {c['gap_ms']:g} ms "
+                     f"{ {'sleep': 'sleeping', 'spin': 'spinning'}.get(c['wait'], c['wait'])}",
                      f"{c['ratio_to_back_to_back']:.2f}x back to back", f"p50 {c['burst_p50_ms']:.3f} ms; "
                      f"load {load[0]:.1f} before" if load else f"p50 {c['burst_p50_ms']:.3f} ms"))
     return rows
