@@ -120,8 +120,14 @@ def test_pool_workers_ignore_ctrl_c_and_stop_on_sigterm():
         assert proc.is_alive() and not running.done()
         t0 = time.monotonic()
         done, not_done = worker_pool.stop_pool(pool, [running, queued], grace_s=10.0)
-        proc.join(5.0)  # its futures are settled; the process itself may take a moment to exit
-        assert time.monotonic() - t0 < 5.0 and not not_done and not proc.is_alive()
+        assert time.monotonic() - t0 < 5.0 and not not_done
+        # Asked of the kernel, not of ``proc``: Popen.poll() answers "running" when waitpid raises
+        # ECHILD (e.g. another waiter reaped the worker first), so
+        # ``proc.is_alive()`` can stay True for a process that is gone (one clean-clone failure).
+        deadline = time.monotonic() + 5.0
+        while _alive(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not _alive(proc.pid), f"worker {proc.pid} still running 5 s after stop_pool returned"
         with pytest.raises(StopRequested) as info:
             running.result()
         assert info.value.signum == signal.SIGTERM
