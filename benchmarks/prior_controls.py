@@ -126,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "results.json", {"format": "poseaug_stream.study_controls", "version": 1,
+                                             "command": "python benchmarks/prior_controls.py",
                                              "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
                                              "target_percent": TARGET_PERCENT, "controls": rows})
     atomic_write_text(out / "results.md", markdown(rows))

@@ -308,9 +308,54 @@ def _study(r: dict) -> list[Row]:
                          f"absolute; {seeds}"))
         else:
             rel = s["rel"]
-            pm = lambda m: f"{rel[m]['mean']:+.1f} ± {rel[m]['std']:.1f} %"  # noqa: E731
-            rows.append((v["label"], f"pos {pm('pos_cm')}, ang {pm('ang_deg')}", f"vs NoAug, same seed; {seeds}"))
+            pm = lambda m: f"{rel[m]['mean']:+.1f} ± {rel[m]['std']:.1f} %" if m in rel else "–"  # noqa: E731
+            against = next((x["label"] for x in r["variants"] if x["key"] == v.get("compare_to")), "NoAug")
+            rows.append((v["label"], f"pos {pm('pos_cm')}, ang {pm('ang_deg')}", f"vs {against}, same seed; {seeds}"))
     return rows
+
+
+def _suite(r: dict) -> list[Row]:
+    """A study over several basic sets (``poseaug experiment run`` of a suite config): each set's
+    rows as :func:`_study`'s, then the reference on its own test split and the costs."""
+    rows: list[Row] = []
+    for s in r["sets"]:
+        if s["status"] != "ran":
+            rows.append((s["name"], "not run yet", ""))
+            continue
+        one = {"summary": {"test": s["summary"]}, "variants": s["variants"], "baseline": s["baseline"]}
+        rows += [(f"{s['name']}: {a}", b, c) for a, b, c in _study(one)]
+    ref = r.get("reference") or {}
+    base = (ref.get("summary") or {}).get("noaug", {}).get("abs", {})
+    if base:
+        rows.append((f"reference: NoAug on the {ref.get('name', 'reference')} corpus, its own test split",
+                     f"pos {base['pos_cm']['mean']:.2f} cm, ang {base['ang_deg']['mean']:.2f} deg", "absolute"))
+    else:
+        rows.append(("reference", str(ref.get("status", "not run")), str(ref.get("reason") or "")))
+    c = r["costs"]
+    rows.append(("costs", f"{c['total_cpu_s'] / 3600:.2f} CPU h", f"{c['total_wall_s'] / 3600:.2f} h of units' wall (overlapping)"))
+    return rows
+
+
+def _controls(r: dict) -> list[Row]:
+    """Controlled experiments of a study (``benchmarks/prior_controls.py``): each control's change
+    against its own NoAug and against the anchor's change with the same seed."""
+    rows: list[Row] = []
+    for c in r["controls"]:
+        if c["status"] != "ran":
+            rows.append((c["name"], "not run yet", c["changed"]))
+            continue
+        b, a = c["vs_baseline"], c["vs_anchor"]
+        pm = lambda d, m, u: f"{d[m]['mean']:+.1f} ± {d[m]['std']:.1f}{u}" if d.get(m) else "–"  # noqa: E731
+        vs = f"; vs anchor pos {pm(a, 'pos_cm', ' pt')}, ang {pm(a, 'ang_deg', ' pt')}" if a else "; the anchor"
+        rows.append((c["name"], f"pos {pm(b, 'pos_cm', ' %')}, ang {pm(b, 'ang_deg', ' %')}",
+                     f"vs its NoAug, same seed{vs}; {c['changed']}"))
+    return rows
+
+
+FORMAT_ROWS: dict[str, Callable[[dict], list[Row]]] = {
+    "poseaug_stream.experiment_suite_results": _suite,
+    "poseaug_stream.study_controls": _controls,
+}
 
 
 def _scaleout(r: dict) -> list[Row]:
@@ -467,6 +512,7 @@ def build() -> str:
             title, fmt, cmd = FORMATTERS.get(path.name, (path.stem, _generic, f"see benchmarks/ ({path.name})"))
         try:
             r = json.loads(path.read_text())
+            fmt = FORMAT_ROWS.get(r.get("format"), fmt) if isinstance(r, dict) else fmt
             rows = fmt(r)
         except (KeyError, ValueError, TypeError) as exc:
             rows = [("unreadable result", str(exc), "")]
