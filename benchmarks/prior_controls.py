@@ -90,7 +90,22 @@ def build(root: Path) -> list[dict]:
     return [control_row(c, get(c.study), get(c.anchor[0])) for c in CONTROLS]
 
 
-def markdown(rows: list[dict]) -> str:
+def prior_sweep_lines(card: dict) -> list[str]:
+    """The prior card's sweep (``benchmarks/prior_card.py``): how far the copies are from their
+    source (e_pos) and from each other (d_pos) per latent scale on dataset-1 test, and on the
+    dataset-2 test split (the prior's own distribution) at the chosen scale."""
+    rows = [[f"dataset-1 test, scale {r['latent_scale']:g}", f"{r['e_pos_cm']:.2f}", f"{r['d_pos_cm']:.2f}",
+             f"{r['e_rot_deg']:.1f}", f"{r['jitter_augmented_100m_s3']:.1f} / {r['jitter_source_100m_s3']:.1f}"]
+            for r in card["sweep"] if r["split"] == "test"]
+    d2 = card.get("ds2_test_at_chosen")
+    if d2:
+        rows.append([f"dataset-2 test (held out), scale {card['chosen_latent_scale_on_val']:g}", f"{d2['e_pos_cm']:.2f}",
+                     f"{d2['d_pos_cm']:.2f}", f"{d2['e_rot_deg']:.1f}", "–"])
+    return table_lines(["Clips copied by the prior (kinematic, 4 copies)", "e_pos (cm)", "d_pos (cm)", "e_rot (deg)",
+                        "jitter copies / source (100 m/s^3)"], rows)
+
+
+def markdown(rows: list[dict], card: dict | None = None) -> str:
     header, cells = format_rows(rows)
     out = [
         "# The motion-prior study's controlled experiments (issue 16)", "",
@@ -108,6 +123,11 @@ def markdown(rows: list[dict]) -> str:
             if tuple(r["anchor"]) != ANCHOR) + ".", "",
         "![controls](controls.png)", "",
     ]
+    if card:
+        out += ["## Where the copies' distance from their source comes from", "",
+                "From the prior's card (`benchmarks/results/motion_prior.json`, `python benchmarks/prior_card.py`): "
+                "the same prior, the copies before stage 2. e_pos is the copies' distance from their source clip, "
+                "d_pos their distance from each other.", "", *prior_sweep_lines(card), ""]
     return "\n".join(out)
 
 
@@ -129,7 +149,9 @@ def main(argv: list[str] | None = None) -> int:
                                              "command": "python benchmarks/prior_controls.py",
                                              "written": time.strftime("%Y-%m-%dT%H:%M:%S"),
                                              "target_percent": TARGET_PERCENT, "controls": rows})
-    atomic_write_text(out / "results.md", markdown(rows))
+    card_path = args.results / "motion_prior.json"
+    card = json.loads(card_path.read_text(encoding="utf-8")) if card_path.exists() else None
+    atomic_write_text(out / "results.md", markdown(rows, card))
     plot_controls(rows, out / "controls.png", TARGET_PERCENT,
                   "PoseAugment with the motion prior: controlled experiments (mean ± std over seeds)")
     ran = sum(r["status"] == "ran" for r in rows)

@@ -99,6 +99,16 @@ def test_the_script_reads_the_studies_and_names_a_broken_results_file(tmp_path, 
     assert by_name["latent scale 1.0"]["status"] == "not run"
     md = (tmp_path / mod.CONTROLS_DIR / "results.md").read_text()
     assert table_problems(md) == [] and "not run yet" in md
+    assert "Where the copies' distance" not in md  # no prior card in this results folder
+    sweep = [{"split": split, "latent_scale": sc, "e_pos_cm": 4.9, "d_pos_cm": 0.25 * sc, "e_rot_deg": 16.3,
+              "jitter_augmented_100m_s3": 10.0 * sc, "jitter_source_100m_s3": 5.3}
+             for split in ("val", "test") for sc in (1.0, 4.0)]
+    (tmp_path / "motion_prior.json").write_text(json.dumps(
+        {"sweep": sweep, "chosen_latent_scale_on_val": 4.0, "ds2_test_at_chosen": {"e_pos_cm": 1.15, "d_pos_cm": 0.81, "e_rot_deg": 3.7}}))
+    assert mod.main(["--results", str(tmp_path)]) == 0
+    md = (tmp_path / mod.CONTROLS_DIR / "results.md").read_text()
+    assert "| dataset-1 test, scale 4 | 4.90 | 1.00 | 16.3 | 40.0 / 5.3 |" in md and "dataset-1 val" not in md
+    assert "| dataset-2 test (held out), scale 4 | 1.15 | 0.81 | 3.7 | – |" in md and table_problems(md) == []
     (main / "results.json").write_text("{ truncated")
     assert mod.main(["--results", str(tmp_path)]) == 2
     assert "results.json" in capsys.readouterr().err
