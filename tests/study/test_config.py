@@ -113,3 +113,20 @@ def test_named_profiles_merge_and_errors_name_them(tmp_path):
     with pytest.raises(InputError, match=r"profiles\.x\.extra.*unknown table"):
         load_config(bad, profile="x")
     assert load_config(bad).study.seeds == (0, 1, 2)  # profiles do nothing unless chosen
+
+
+def test_the_prior_controls_profiles_give_noaug_the_4x_arm_s_updates():
+    """examples/experiment_bandai_prior_controls.toml: more-updates' 4x arm (epochs budget, 5x data)
+    and noaug-more-updates' NoAug (updates budget, 500 epochs) train the same number of updates."""
+    path = REPO / "examples" / "experiment_bandai_prior_controls.toml"
+    base = load_config(path)
+    more = load_config(path, profile="more-updates")
+    noaug = load_config(path, profile="noaug-more-updates")
+    assert [a.name for a in base.arms] == ["NoAug", "PoseAugment"] and base.budget == "updates"
+    assert more.budget == "epochs" and more.arm("PoseAugment").times == (4,)
+    assert [a.name for a in noaug.arms] == ["NoAug"] and noaug.budget == "updates"
+    # updates in units of one pass over the basic set: (1 + 4 copies) x 100 epochs = 1 x 500 epochs
+    assert (1 + more.arm("PoseAugment").times[0]) * more.transpose.epochs == noaug.transpose.epochs == 500
+    assert noaug.study.seeds == more.study.seeds == base.study.seeds
+    for cfg in (more, noaug):  # everything else as the base study
+        assert cfg.data == base.data and cfg.transpose.batch_size == base.transpose.batch_size
