@@ -14,8 +14,9 @@ Per control, for every metric:
 - the copies it trained on (fidelity e_pos, diversity d_pos, IMU acceleration error relative to
   the source signal's RMS, orientation error) from the study's ``sources``.
 
-The numbers are the studies' own (``runs``, ``sources``), recomputed with the same paired rule
-as their tables (:func:`poseaug_stream.study.report.paired_change`), never typed in.
+The numbers are the studies' own (``runs``, ``summary``, ``sources``), the changes computed with
+the same paired rule as their tables (:func:`poseaug_stream.study.report.paired_change_by_seed`),
+never typed in.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from poseaug_stream.study.report import _mean_std
+from poseaug_stream.study.report import _mean_std, paired_change_by_seed
 from poseaug_stream.utils.atomic import atomic_path
 
 METRICS = ("pos_cm", "ang_deg", "jitter")
@@ -52,14 +53,7 @@ def changes_by_seed(results: dict[str, Any], key: str, metric: str, test_set: st
     if variant is None:
         raise KeyError(f"variant {key!r} is not in the study ({[v['key'] for v in results['variants']]})")
     ref = variant.get("compare_to") or results["baseline"]
-    done = [r for r in results["runs"] if r.get("status") == "done" and isinstance(r.get(test_set), dict)]
-    base = {r["seed"]: r[test_set].get(metric) for r in done if r["variant"] == ref}
-    out = {}
-    for r in done:
-        x, x0 = r[test_set].get(metric), base.get(r["seed"])
-        if r["variant"] == key and x is not None and x0:
-            out[r["seed"]] = 100.0 * (x - x0) / x0
-    return out
+    return paired_change_by_seed(results["runs"], key, ref, test_set, metric)
 
 
 def _stats(values: list[float]) -> dict[str, float] | None:
@@ -67,10 +61,8 @@ def _stats(values: list[float]) -> dict[str, float] | None:
 
 
 def baseline_abs(results: dict[str, Any], metric: str, test_set: str = "test") -> dict[str, float] | None:
-    """The study's NoAug (its baseline arm) in absolute units, mean ± std over seeds."""
-    vals = [r[test_set][metric] for r in results["runs"] if r.get("status") == "done" and r["variant"] == results["baseline"]
-            and isinstance(r.get(test_set), dict) and r[test_set].get(metric) is not None]
-    return _stats(vals)
+    """The study's NoAug (its baseline arm) in absolute units, mean ± std over seeds (its summary)."""
+    return results["summary"][test_set].get(results["baseline"], {}).get("abs", {}).get(metric)
 
 
 def copies_metrics(results: dict[str, Any], source: str | None) -> dict[str, float] | None:

@@ -53,13 +53,18 @@ def _mean_std(values: list[float]) -> dict[str, float]:
     return {"mean": float(a.mean()), "std": float(a.std(ddof=1)) if len(a) > 1 else 0.0, "n": int(len(a))}
 
 
-def paired_change(runs: list[dict[str, Any]], key: str, ref: str, test_set: str, metric: str) -> list[float]:
-    """``100 (x_key - x_ref) / x_ref`` % for every seed both variants have a done run of."""
+def paired_change_by_seed(runs: list[dict[str, Any]], key: str, ref: str, test_set: str, metric: str) -> dict[int, float]:
+    """Seed -> ``100 (x_key - x_ref) / x_ref`` % for every seed both variants have a done run of."""
     done = [r for r in runs if r.get("status") == "done" and isinstance(r.get(test_set), dict)]
     base = {r["seed"]: r[test_set] for r in done if r["variant"] == ref}
-    return [100.0 * (r[test_set][metric] - base[r["seed"]][metric]) / base[r["seed"]][metric] for r in done
+    return {r["seed"]: 100.0 * (r[test_set][metric] - base[r["seed"]][metric]) / base[r["seed"]][metric] for r in done
             if r["variant"] == key and r[test_set].get(metric) is not None and r["seed"] in base
-            and base[r["seed"]].get(metric)]
+            and base[r["seed"]].get(metric)}
+
+
+def paired_change(runs: list[dict[str, Any]], key: str, ref: str, test_set: str, metric: str) -> list[float]:
+    """``100 (x_key - x_ref) / x_ref`` % for every seed both variants have a done run of."""
+    return list(paired_change_by_seed(runs, key, ref, test_set, metric).values())
 
 
 def summarize(runs: list[dict[str, Any]], variant_keys: list[str], baseline: str | dict[str, str], test_set: str,

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from poseaug_stream.study.controls import Control, changes_by_seed, control_row, format_rows, plot_controls
+from poseaug_stream.study.report import summarize
 from poseaug_stream.utils.markdown import table_lines, table_problems
 from tests.plot_checks import capture_figures
 
@@ -24,7 +25,8 @@ def _study(pos: dict[str, list[float]], compare_to: dict[str, str] | None = None
             for k, xs in pos.items() for s, x in enumerate(xs)]
     sources = [{"key": "physics/prior", "label": "prior copies", "copies": 96,
                 "metrics": {"e_pos_cm": 4.66, "d_pos_cm": 0.73, "imu_acc_err_rel": acc_err, "imu_ori_err_deg": 14.6}}]
-    return {"variants": variants, "runs": runs, "baseline": "noaug", "sources": sources}
+    summary = summarize(runs, list(pos), {k: compare_to.get(k, "noaug") for k in pos}, "test", ("pos_cm", "ang_deg", "jitter"))
+    return {"variants": variants, "runs": runs, "baseline": "noaug", "sources": sources, "summary": {"test": summary}}
 
 
 def test_changes_are_paired_by_seed_and_follow_compare_to():
